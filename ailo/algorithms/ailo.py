@@ -1,0 +1,211 @@
+"""AILO: Advisor-augmented Imitation Learning from Observations (Gangwani, Zhou, Peng; ICLR 2022).
+
+Algorithm 1 of the paper, with every component of SPEC section 4. Per iteration, after the shared
+loop has rolled out the learner ``pi`` in the l-MDP (``tau``):
+
+1. :meth:`AILO.update_models`, step 2: the state classifier ``D'(s)``, expert states (label 1) vs
+   learner states (label 0); ``rho_e(s) / rho_pi(s) ~= D'/(1-D') = exp(logit)`` (Appendix A.1).
+2. :meth:`AILO.update_models`, step 3 (Eq. 1): the reward network ``f_omega(s, a)`` separates
+   advisor pairs ``(s_e, a ~ pi~(.|s_e))`` (real) from learner pairs ``(s, a)`` of ``tau`` (fake).
+   Eq. 1's Lagrangian ``E_adv[f] - E_pi[f]`` is unbounded in ``f``; as in GAIL we use its
+   classifier form with the R1 gradient penalty, so the learner's reward is *high on pairs that
+   look like the advisor's* (the sign SPEC asks for).
+3. :meth:`AILO.reward` (step 4): ``r_t = reward_form(f_omega(s_t, a_t))``; MaxEnt PPO then
+   optimizes ``r_t - alpha log pi(a_t|s_t)`` (the shared :class:`ailo.ppo.MaxEntPPO`).
+4. :meth:`AILO.after_policy` (step 5, Eq. 5): the advisor's importance-sampled score-function
+   gradient ``E_tau[ w(s,a) r_RED(s,s') grad log pi~(a|s) ]`` with
+   ``w = D'(s)/(1-D'(s)) * pi~(a|s)/pi(a|s)`` (:func:`advisor_surrogate`).
+
+Importance weights (SPEC: "say which"): by default *self-normalized* (they sum to 1), after
+truncating each raw weight at ``is_clip`` times their mean (Ionides 2008's truncated IS), with the
+self-normalized estimate of ``E[r_RED]`` as the baseline. ``is_weights=clipped`` (raw weights
+capped at ``is_clip``, averaged over n) and ``plain`` (unbiased, unbounded variance) are the
+alternatives. The effective sample size ``(sum w)^2 / sum w^2`` is logged as a fraction of n.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from ailo.algorithms.base import Algorithm, Context
+from ailo.errors import AiloError
+from ailo.nets import CategoricalPolicy, GaussianPolicy, make_policy
+from ailo.rewards import REWARD_FORMS, Discriminator, make_optimizer, reward_from_logits, train_classifier
+from ailo.rollout import Batch
+
+IS_MODES = ("self-normalized", "clipped", "plain")
+
+
+@dataclass
+class AILOParams:
+    """Hyperparameters of AILO (reward-net family defaults are SPEC section 3's)."""
+
+    disc_lr: float = 1e-4
+    """Adam lr of f_omega and D'."""
+    disc_updates: int = 5
+    """Gradient steps per iteration for f_omega and for D'."""
+    disc_batch: int = 128
+    """Rows of each class per discriminator minibatch."""
+    disc_hidden: tuple = (128, 128, 128)
+    gp_coef: float = 10.0
+    """Weight of the R1 gradient penalty (as gp_coef / 2 * E||grad||^2)."""
+    reward_form: str = "gail"
+    """Learner reward from f_omega's logit: gail (softplus), airl (logit) or logd."""
+    advisor_lr: float = 1e-4
+    advisor_updates: int = 5
+    """Full-batch Adam steps of the advisor per iteration (weights recomputed each step)."""
+    advisor_hidden: tuple = (64, 64)
+    advisor_log_std_min: float = -2.5
+    """Floor of the advisor's log-std, so its importance weights keep overlapping the learner's."""
+    advisor_actions: int = 4
+    """Advisor actions sampled per expert state for f_omega's real set."""
+    is_weights: str = "self-normalized"
+    """self-normalized | clipped | plain (see the module docstring)."""
+    is_clip: float = 10.0
+    """Truncation of raw importance weights (times their mean when self-normalized; absolute when clipped)."""
+    baseline: bool = True
+    """Subtract the weighted mean RED score from the advisor's reward."""
+
+
+def importance_weights(log_w: torch.Tensor, mode: str, clip: float) -> tuple[torch.Tensor, float]:
+    """Coefficients ``c_i`` such that the estimate of ``E_target[g]`` is ``sum_i c_i g_i``; and the ESS fraction."""
+    n = log_w.shape[0]
+    if mode == "plain":
+        w = log_w.exp()
+        c = w / n
+    elif mode == "clipped":
+        w = log_w.exp().clamp(max=clip)
+        c = w / n
+    elif mode == "self-normalized":
+        w = (log_w - log_w.max()).exp()
+        w = torch.minimum(w, clip * w.mean())
+        c = w / w.sum()
+    else:
+        raise AiloError(f"unknown is-weights {mode!r}: use one of {', '.join(IS_MODES)}")
+    ess = float(w.sum() ** 2 / (w.pow(2).sum() + 1e-300)) / n
+    return c, ess
+
+
+def advisor_surrogate(logp_adv: torch.Tensor, logp_beh: torch.Tensor, log_state_ratio: torch.Tensor,
+                      reward: torch.Tensor, mode: str = "self-normalized", clip: float = 10.0,
+                      baseline: bool = True) -> tuple[torch.Tensor, dict]:
+    """Loss whose gradient is minus Eq. 5's IS estimate of ``grad E_{rho_e, pi~}[r_RED]``.
+
+    ``log w = log_state_ratio + logp_adv - logp_beh`` (weights are held constant in the gradient:
+    the score-function estimator differentiates only ``log pi~(a|s)``).
+    """
+    with torch.no_grad():
+        log_w = log_state_ratio + logp_adv.detach() - logp_beh
+        c, ess = importance_weights(log_w, mode, clip)
+        objective = float((c * reward).sum())
+        b = (c * reward).sum() / c.sum() if baseline else torch.zeros(())
+    loss = -(c * (reward - b) * logp_adv).sum()
+    return loss, {"is_ess": ess, "is_w_max": float(c.max() / c.sum()) if c.sum() > 0 else 0.0,
+                  "advisor_objective": objective, "is_log_w_mean": float(log_w.mean())}
+
+
+class AILO(Algorithm):
+    name = "ailo"
+    needs_red = True
+    Params = AILOParams
+
+    def __init__(self, ctx: Context, params: AILOParams):
+        super().__init__(ctx, params)
+        if params.reward_form not in REWARD_FORMS:
+            raise AiloError(f"unknown reward-form {params.reward_form!r}: use one of {', '.join(REWARD_FORMS)}")
+        if params.is_weights not in IS_MODES:
+            raise AiloError(f"unknown is-weights {params.is_weights!r}: use one of {', '.join(IS_MODES)}")
+        demos, p = ctx.demos, params
+        self.norm = demos.state_normalizer()
+        obs_dim = ctx.obs_space.shape[0]
+        self.advisor = make_policy(ctx.obs_space, ctx.act_space, p.advisor_hidden)
+        self.advisor_opt = torch.optim.Adam(self.advisor.parameters(), lr=p.advisor_lr)
+        self.discrete = isinstance(self.advisor, CategoricalPolicy)
+        n_actions = self.advisor.n_actions if self.discrete else None
+        act_dim = 1 if self.discrete else ctx.act_space.shape[0]
+        self.f = Discriminator(obs_dim, act_dim, self.norm, use_state=True, use_action=True,
+                               hidden=p.disc_hidden, n_actions=n_actions)
+        self.f_opt = make_optimizer(self.f, p.disc_lr)
+        self.d_state = Discriminator(obs_dim, act_dim, self.norm, use_state=True, hidden=p.disc_hidden)
+        self.d_state_opt = make_optimizer(self.d_state, p.disc_lr)
+        self.expert_states = np.concatenate([demos.observations, demos.next_observations]).astype(np.float64)
+        self.red = ctx.red
+        if self.red.obs_dim != obs_dim:
+            raise AiloError(f"RED was trained on obs_dim {self.red.obs_dim}, the task has {obs_dim}: "
+                            f"pretrain RED on demonstrations of this task")
+
+    # -- steps 2 and 3 --------------------------------------------------------------------------
+    def advisor_pairs(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(s_e, a ~ pi~(.|s_e))``, ``advisor_actions`` samples per expert state."""
+        s = np.repeat(self.expert_states, self.p.advisor_actions, axis=0)
+        a, _ = self.advisor.act_np(self.norm.normalize(s), self.ctx.rng)
+        return s, a.reshape(len(s), -1)
+
+    def update_models(self, batch: Batch) -> dict:
+        p, rng = self.p, self.ctx.rng
+        s, a = batch.flat("obs"), batch.flat("act")
+        st = train_classifier(self.d_state, self.d_state_opt, self.d_state.features(self.expert_states),
+                              self.d_state.features(s), p.disc_updates, p.disc_batch, p.gp_coef, rng)
+        s_adv, a_adv = self.advisor_pairs()
+        fs = train_classifier(self.f, self.f_opt, self.f.features(s_adv, a_adv), self.f.features(s, a),
+                              p.disc_updates, p.disc_batch, p.gp_coef, rng)
+        return {"d_state_loss": st.loss, "d_state_acc_expert": st.acc_real, "d_state_acc_learner": st.acc_fake,
+                "f_loss": fs.loss, "f_acc_advisor": fs.acc_real, "f_acc_learner": fs.acc_fake,
+                "f_grad_penalty": fs.grad_penalty}
+
+    # -- step 4 ---------------------------------------------------------------------------------
+    def reward(self, batch: Batch) -> np.ndarray:
+        logit = self.f.logits(batch.flat("obs"), batch.flat("act"))
+        r = reward_from_logits(torch.as_tensor(logit), self.p.reward_form).numpy()
+        return r.reshape(batch.n_steps, batch.n_envs)
+
+    # -- step 5 ---------------------------------------------------------------------------------
+    def after_policy(self, batch: Batch) -> dict:
+        p = self.p
+        s, a, s2 = batch.flat("obs"), batch.flat("act"), batch.flat("next_obs")
+        r_red = torch.as_tensor(self.red.score(s, s2), dtype=torch.float32)
+        log_ratio = torch.as_tensor(self.d_state.logits(s), dtype=torch.float32)
+        logp_beh = torch.as_tensor(batch.flat("logp"), dtype=torch.float32)
+        obs_t = torch.as_tensor(self.norm.normalize(s), dtype=torch.float32)
+        act_t = torch.as_tensor(a, dtype=torch.float32)
+        stats: dict = {}
+        for _ in range(p.advisor_updates):
+            logp_adv = self.advisor.log_prob(obs_t, act_t)
+            loss, stats = advisor_surrogate(logp_adv, logp_beh, log_ratio, r_red, p.is_weights, p.is_clip,
+                                            p.baseline)
+            self.advisor_opt.zero_grad(set_to_none=True)
+            loss.backward()
+            self.advisor_opt.step()
+            if isinstance(self.advisor, GaussianPolicy):
+                with torch.no_grad():
+                    self.advisor.log_std.clamp_(min=p.advisor_log_std_min)
+        self.advisor.sync_numpy()
+        out = {"red_learner": float(r_red.mean()), "red_learner_max": float(r_red.max()),
+               "state_log_ratio_mean": float(log_ratio.mean()), "advisor_loss": float(loss), **stats}
+        if isinstance(self.advisor, GaussianPolicy):
+            out["advisor_log_std"] = float(self.advisor.log_std.detach().mean())
+        return out
+
+    def extra_policies(self) -> dict:
+        return {"advisor": (self.advisor, self.norm)}
+
+    # -- state ----------------------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        return {"advisor": self.advisor.state_dict(), "advisor_opt": self.advisor_opt.state_dict(),
+                "f": self.f.state_dict(), "f_opt": self.f_opt.state_dict(),
+                "d_state": self.d_state.state_dict(), "d_state_opt": self.d_state_opt.state_dict()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.advisor.load_state_dict(state["advisor"])
+        self.advisor_opt.load_state_dict(state["advisor_opt"])
+        self.f.load_state_dict(state["f"])
+        self.f_opt.load_state_dict(state["f_opt"])
+        self.d_state.load_state_dict(state["d_state"])
+        self.d_state_opt.load_state_dict(state["d_state_opt"])
+        self.advisor.sync_numpy()
+
+
+__all__ = ["AILO", "AILOParams", "advisor_surrogate", "importance_weights"]

@@ -1,0 +1,154 @@
+"""Safe, atomic persistence of nested training state.
+
+A state is any nesting of dicts/lists of tensors, NumPy arrays and JSON scalars (a module's or an
+optimizer's ``state_dict``, RNG states, counters). :func:`save_state` splits it into
+
+* ``<name>.safetensors``: every tensor/array, under its path in the nesting, and
+* ``<name>.json``: the rest, with each tensor replaced by a reference to its key.
+
+Nothing is pickled, so loading cannot run arbitrary code. Every file is written to a temporary
+name in the same folder and renamed into place (:func:`atomic_write`), so a killed process never
+leaves a half-written artifact behind.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any, Iterator
+
+import numpy as np
+import torch
+from safetensors import SafetensorError
+from safetensors.torch import load_file, save_file
+
+from ailo.errors import AiloError
+
+FORMAT_VERSION = 1
+
+
+@contextmanager
+def atomic_write(path: str | Path, suffix: str = "") -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; rename it onto ``path`` only if the block succeeds."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix + ".tmp", dir=path.parent)
+    os.close(fd)
+    tmp_path = Path(tmp)
+    try:
+        yield tmp_path
+        os.replace(tmp_path, path)
+    finally:
+        if tmp_path.exists():
+            tmp_path.unlink()
+
+
+@contextmanager
+def atomic_dir(path: str | Path) -> Iterator[Path]:
+    """Yield a temporary folder beside ``path``; on success it replaces ``path`` as a whole."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
+    try:
+        yield tmp
+        if path.exists():
+            old = path.with_name(f".{path.name}.old")
+            if old.exists():
+                shutil.rmtree(old)
+            os.replace(path, old)
+            os.replace(tmp, path)
+            shutil.rmtree(old)
+        else:
+            os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp)
+
+
+def write_json(path: str | Path, obj: Any) -> None:
+    with atomic_write(path) as tmp:
+        tmp.write_text(json.dumps(obj, indent=2, sort_keys=False, default=_json_default) + "\n")
+
+
+def _json_default(o):
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"not JSON serializable: {type(o).__name__}")
+
+
+def _split(obj: Any, prefix: str, tensors: dict[str, torch.Tensor]) -> Any:
+    if isinstance(obj, torch.Tensor):
+        tensors[prefix] = obj.detach().cpu().contiguous().clone()
+        return {"__tensor__": prefix}
+    if isinstance(obj, np.ndarray):
+        tensors[prefix] = torch.from_numpy(np.ascontiguousarray(obj).copy())
+        return {"__ndarray__": prefix}
+    if isinstance(obj, dict):
+        if any(not isinstance(k, str) for k in obj):
+            return {"__intkeys__": {str(k): _split(v, f"{prefix}/{k}", tensors) for k, v in obj.items()}}
+        return {k: _split(v, f"{prefix}/{k}", tensors) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_split(v, f"{prefix}/{i}", tensors) for i, v in enumerate(obj)]
+    if isinstance(obj, (np.floating, np.integer, np.bool_)):
+        return obj.item()
+    return obj
+
+
+def _join(obj: Any, tensors: dict[str, torch.Tensor]) -> Any:
+    if isinstance(obj, dict):
+        if set(obj) == {"__tensor__"}:
+            return tensors[obj["__tensor__"]]
+        if set(obj) == {"__ndarray__"}:
+            return tensors[obj["__ndarray__"]].numpy()
+        if set(obj) == {"__intkeys__"}:
+            return {int(k): _join(v, tensors) for k, v in obj["__intkeys__"].items()}
+        return {k: _join(v, tensors) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_join(v, tensors) for v in obj]
+    return obj
+
+
+def save_state(folder: str | Path, name: str, state: dict, kind: str) -> None:
+    """Write ``state`` as ``folder/name.safetensors`` + ``folder/name.json`` (each atomically)."""
+    folder = Path(folder)
+    tensors: dict[str, torch.Tensor] = {}
+    skeleton = _split(state, "s", tensors)
+    with atomic_write(folder / f"{name}.safetensors") as tmp:
+        save_file(tensors, str(tmp))
+    write_json(folder / f"{name}.json", {"format": FORMAT_VERSION, "kind": kind, "state": skeleton})
+
+
+def load_state(folder: str | Path, name: str, kind: str) -> dict:
+    """Inverse of :func:`save_state`; raises :class:`AiloError` naming the problem and the fix."""
+    folder = Path(folder)
+    meta_path, tensor_path = folder / f"{name}.json", folder / f"{name}.safetensors"
+    for p in (meta_path, tensor_path):
+        if not p.is_file():
+            raise AiloError(f"{p} is missing: point to a folder written by ailo ({kind})")
+    try:
+        meta = json.loads(meta_path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        raise AiloError(f"{meta_path} is not valid JSON: the {kind} is corrupt, re-create it") from None
+    if not isinstance(meta, dict) or meta.get("kind") != kind:
+        got = meta.get("kind") if isinstance(meta, dict) else None
+        raise AiloError(f"{folder} holds a {got or 'different'} artifact, not a {kind}: pass a {kind} folder")
+    if meta.get("format") != FORMAT_VERSION:
+        raise AiloError(f"{folder} has format {meta.get('format')}, this ailo reads {FORMAT_VERSION}: "
+                        f"re-create it with this version")
+    try:
+        tensors = load_file(str(tensor_path))
+    except (SafetensorError, OSError, ValueError) as e:
+        raise AiloError(f"{tensor_path} cannot be read ({str(e).splitlines()[0][:80]}): the {kind} is corrupt, "
+                        f"re-create it") from None
+    try:
+        return _join(meta["state"], tensors)
+    except KeyError as e:
+        raise AiloError(f"{folder}: tensor {e} missing from the {kind}: it is corrupt, re-create it") from None

@@ -1,0 +1,224 @@
+"""Expert demonstrations: the HDF5 schema of SPEC section 6, a writer and a validating reader.
+
+Layout (schema version 1)::
+
+    /observations        float32 [N, obs_dim]   s
+    /next_observations   float32 [N, obs_dim]   s'   (same episode as s, always)
+    attrs: schema_version, task, env_id, mismatch (of the e-MDP), expert_return_mean,
+           expert_return_std (the normalizer), expert_episodes, n_rollouts, seed,
+           library_versions (JSON)
+
+Reading validates everything and raises :class:`ailo.errors.AiloError` with one line that names
+the problem and the fix. Minari datasets (Farama's HDF5 layout, ``main_data.hdf5`` with one group
+per episode) are read with :func:`read_minari`: every consecutive observation pair of every
+episode becomes a transition.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from ailo.checkpoint import atomic_write
+from ailo.errors import AiloError
+from ailo.nets import RunningNorm
+from ailo.tasks import TASKS, get_task, parse_mismatch
+
+SCHEMA_VERSION = 1
+REQUIRED_ATTRS = ("schema_version", "task", "env_id", "mismatch", "expert_return_mean", "expert_return_std",
+                  "n_rollouts", "seed", "library_versions")
+
+
+def library_versions() -> dict:
+    import gymnasium
+    import mujoco
+    import torch
+
+    import ailo
+
+    return {"ailo": ailo.__version__, "python": platform.python_version(), "numpy": np.__version__,
+            "torch": torch.__version__, "mujoco": mujoco.__version__, "gymnasium": gymnasium.__version__,
+            "h5py": h5py.__version__}
+
+
+@dataclass(frozen=True)
+class Demos:
+    """Validated expert transitions; immutable (arrays are read-only)."""
+
+    observations: np.ndarray
+    next_observations: np.ndarray
+    task: str
+    env_id: str
+    mismatch: str
+    expert_return_mean: float
+    expert_return_std: float
+    n_rollouts: int
+    seed: int
+    attrs: dict = field(default_factory=dict, compare=False)
+    source: str = ""
+
+    def __post_init__(self):
+        o, n = self.observations, self.next_observations
+        where = self.source or "demonstrations"
+        if o.ndim != 2 or n.ndim != 2 or o.shape != n.shape:
+            raise AiloError(f"{where}: observations {o.shape} and next_observations {n.shape} must both be "
+                            f"[N, obs_dim] of the same shape: re-collect with `ailo collect-expert`")
+        if o.shape[0] == 0:
+            raise AiloError(f"{where}: holds no transitions: re-collect with `ailo collect-expert`")
+        if not (np.isfinite(o).all() and np.isfinite(n).all()):
+            raise AiloError(f"{where}: observations contain NaN or inf: re-collect with `ailo collect-expert`")
+        if not np.isfinite(self.expert_return_mean) or not np.isfinite(self.expert_return_std):
+            raise AiloError(f"{where}: expert_return_mean/std is not finite: re-collect with `ailo collect-expert`")
+        o.flags.writeable = False
+        n.flags.writeable = False
+
+    def __len__(self) -> int:
+        return self.observations.shape[0]
+
+    @property
+    def obs_dim(self) -> int:
+        return self.observations.shape[1]
+
+    def state_normalizer(self, min_std: float = 1e-2) -> RunningNorm:
+        """Fixed normalizer from the demonstrations' states (s and s'), std floored at ``min_std``.
+
+        Reward networks, the state classifier and RED all see states through it, so their inputs
+        do not drift while the learner's running normalizer adapts.
+        """
+        norm = RunningNorm(self.obs_dim)
+        norm.update(np.concatenate([self.observations, self.next_observations]).astype(np.float64))
+        norm.var = np.maximum(norm.var, min_std**2)
+        return norm
+
+    def check_task(self, task: str, obs_dim: int | None = None) -> None:
+        """Fail unless these demonstrations belong to ``task`` (and have its observation width)."""
+        if self.task != task:
+            raise AiloError(f"{self.source or 'demonstrations'} were recorded on task {self.task!r}, not {task!r}: "
+                            f"pass --task {self.task} or demonstrations of {task}")
+        if obs_dim is not None and obs_dim != self.obs_dim:
+            raise AiloError(f"{self.source or 'demonstrations'} have obs_dim {self.obs_dim} but task {task!r} has "
+                            f"{obs_dim}: re-collect them with this version of the task")
+
+
+def write_demos(path: str | Path, observations: np.ndarray, next_observations: np.ndarray, *, task: str,
+                mismatch: str, expert_return_mean: float, expert_return_std: float, n_rollouts: int, seed: int,
+                expert_episodes: int | None = None, extra: dict | None = None) -> None:
+    """Validate and write a demonstration file atomically (temp file, then rename)."""
+    spec = get_task(task)
+    demos = Demos(np.asarray(observations, dtype=np.float32), np.asarray(next_observations, dtype=np.float32),
+                  task, spec.env_id or task, str(parse_mismatch(mismatch, spec)), float(expert_return_mean),
+                  float(expert_return_std), int(n_rollouts), int(seed), source=str(path))
+    with atomic_write(path, suffix=".h5") as tmp:
+        with h5py.File(tmp, "w") as f:
+            f.create_dataset("observations", data=demos.observations)
+            f.create_dataset("next_observations", data=demos.next_observations)
+            f.attrs["schema_version"] = SCHEMA_VERSION
+            f.attrs["task"] = demos.task
+            f.attrs["env_id"] = demos.env_id
+            f.attrs["mismatch"] = demos.mismatch
+            f.attrs["expert_return_mean"] = demos.expert_return_mean
+            f.attrs["expert_return_std"] = demos.expert_return_std
+            f.attrs["expert_episodes"] = int(expert_episodes if expert_episodes is not None else n_rollouts)
+            f.attrs["n_rollouts"] = demos.n_rollouts
+            f.attrs["seed"] = demos.seed
+            f.attrs["library_versions"] = json.dumps(library_versions())
+            for k, v in (extra or {}).items():
+                f.attrs[k] = v
+
+
+def _attr(v):
+    if isinstance(v, bytes):
+        return v.decode()
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+def read_demos(path: str | Path) -> Demos:
+    """Read and validate a demonstration file written by :func:`write_demos`."""
+    path = Path(path)
+    fix = "re-create it with `ailo collect-expert`"
+    if not path.exists():
+        raise AiloError(f"demonstration file {path} does not exist: pass the .h5 written by `ailo collect-expert`")
+    if path.is_dir():
+        raise AiloError(f"{path} is a folder, not a demonstration file: pass the .h5 written by `ailo collect-expert`")
+    try:
+        f = h5py.File(path, "r")
+    except OSError:
+        raise AiloError(f"{path} is not a readable HDF5 file (corrupt or truncated): {fix}") from None
+    with f:
+        missing = [k for k in ("observations", "next_observations") if k not in f]
+        if missing:
+            if "data" in f or any(k.startswith("episode_") for k in f):
+                raise AiloError(f"{path} looks like a Minari dataset: load it with read_minari() or pass the "
+                                f"output of `ailo collect-expert`")
+            raise AiloError(f"{path} has no dataset {missing[0]!r}: {fix}")
+        attrs = {k: _attr(v) for k, v in f.attrs.items()}
+        lacking = [k for k in REQUIRED_ATTRS if k not in attrs]
+        if lacking:
+            raise AiloError(f"{path} lacks attribute {lacking[0]!r}: {fix}")
+        if attrs["schema_version"] != SCHEMA_VERSION:
+            raise AiloError(f"{path} has schema version {attrs['schema_version']}, this ailo reads "
+                            f"{SCHEMA_VERSION}: {fix}")
+        if attrs["task"] not in TASKS:
+            raise AiloError(f"{path} is for unknown task {attrs['task']!r}: use demonstrations of "
+                            f"{', '.join(TASKS)}")
+        ds_o, ds_n = f["observations"], f["next_observations"]
+        for ds in (ds_o, ds_n):
+            if not isinstance(ds, h5py.Dataset) or ds.dtype.kind != "f":
+                raise AiloError(f"{path}: {ds.name} must be a float dataset: {fix}")
+        obs = np.asarray(ds_o[()], dtype=np.float32)
+        nxt = np.asarray(ds_n[()], dtype=np.float32)
+    try:
+        mm = str(parse_mismatch(str(attrs["mismatch"]), attrs["task"]))
+    except AiloError as e:
+        raise AiloError(f"{path}: bad mismatch attribute ({e})") from None
+    return Demos(obs, nxt, attrs["task"], str(attrs["env_id"]), mm, float(attrs["expert_return_mean"]),
+                 float(attrs["expert_return_std"]), int(attrs["n_rollouts"]), int(attrs["seed"]), attrs=attrs,
+                 source=str(path))
+
+
+def read_minari(path: str | Path, task: str, expert_return_mean: float | None = None,
+                max_transitions: int | None = None, seed: int = 0) -> Demos:
+    """Read a Minari ``main_data.hdf5`` (one ``episode_k`` group each with ``observations``) as demos.
+
+    Minari stores ``T + 1`` observations per episode of ``T`` steps, so the pairs
+    ``(obs[t], obs[t+1])`` never span two episodes. Without ``expert_return_mean`` the mean of
+    the episodes' summed ``rewards`` is the normalizer. ``max_transitions`` subsamples uniformly.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise AiloError(f"Minari file {path} does not exist: pass the dataset's data/main_data.hdf5")
+    try:
+        f = h5py.File(path, "r")
+    except OSError:
+        raise AiloError(f"{path} is not a readable HDF5 file: pass the dataset's data/main_data.hdf5") from None
+    obs, nxt, rets = [], [], []
+    with f:
+        episodes = sorted((k for k in f if k.startswith("episode_")), key=lambda k: int(k.split("_")[1]))
+        if not episodes:
+            raise AiloError(f"{path} has no episode_* groups: it is not a Minari dataset")
+        for k in episodes:
+            if "observations" not in f[k]:
+                raise AiloError(f"{path}: {k} has no observations: the Minari dataset is incomplete")
+            o = np.asarray(f[k]["observations"][()], dtype=np.float32)
+            obs.append(o[:-1])
+            nxt.append(o[1:])
+            if "rewards" in f[k]:
+                rets.append(float(np.sum(f[k]["rewards"][()])))
+    o, n = np.concatenate(obs), np.concatenate(nxt)
+    if max_transitions is not None and max_transitions < len(o):
+        idx = np.sort(np.random.default_rng(seed).choice(len(o), max_transitions, replace=False))
+        o, n = o[idx], n[idx]
+    if expert_return_mean is None:
+        if not rets:
+            raise AiloError(f"{path} has no rewards to normalize by: pass expert_return_mean")
+        expert_return_mean = float(np.mean(rets))
+    spec = get_task(task)
+    return Demos(o, n, task, spec.env_id or task, "none", float(expert_return_mean),
+                 float(np.std(rets)) if rets else 0.0, len(episodes), seed, source=str(path))

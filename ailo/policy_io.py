@@ -1,0 +1,60 @@
+"""Saved policies: weights in safetensors plus a JSON of settings and normalizer statistics.
+
+A policy folder holds ``policy.safetensors`` and ``policy.json`` (see :mod:`ailo.checkpoint`);
+nothing is pickled. :func:`load_policy` rebuilds the network and the frozen normalizer.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ailo.checkpoint import load_state, save_state
+from ailo.errors import AiloError
+from ailo.nets import CategoricalPolicy, GaussianPolicy, Policy, RunningNorm
+
+
+@dataclass
+class LoadedPolicy:
+    policy: Policy
+    obs_norm: RunningNorm | None
+    meta: dict
+
+    def normalize(self, obs: np.ndarray) -> np.ndarray:
+        return self.obs_norm.normalize(obs) if self.obs_norm is not None else obs
+
+
+def save_policy(folder: str | Path, policy: Policy, obs_norm: RunningNorm | None, meta: dict) -> None:
+    spec = {
+        "discrete": policy.discrete,
+        "obs_dim": policy.obs_dim,
+        "act_dim": getattr(policy, "n_actions", policy.act_dim),
+        "hidden": [m.out_features for m in policy.body if hasattr(m, "out_features")][:-1],
+    }
+    state = {"spec": spec, "meta": meta, "weights": policy.state_dict(),
+             "obs_norm": obs_norm.state_dict() if obs_norm is not None else None}
+    save_state(folder, "policy", state, kind="policy")
+
+
+def load_policy(folder: str | Path) -> LoadedPolicy:
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise AiloError(f"policy folder {folder} does not exist: pass the --out folder of `ailo train-expert` "
+                        f"or `ailo train`")
+    state = load_state(folder, "policy", kind="policy")
+    try:
+        spec = state["spec"]
+        cls = CategoricalPolicy if spec["discrete"] else GaussianPolicy
+        policy = cls(int(spec["obs_dim"]), int(spec["act_dim"]), tuple(spec["hidden"]))
+        policy.load_state_dict(state["weights"])
+    except (KeyError, RuntimeError, TypeError) as e:
+        raise AiloError(f"{folder}: the saved policy does not match this ailo's networks "
+                        f"({str(e).splitlines()[0][:80]}): re-train it with this version") from None
+    policy.sync_numpy()
+    norm = None
+    if state.get("obs_norm") is not None:
+        norm = RunningNorm(policy.obs_dim)
+        norm.load_state_dict(state["obs_norm"])
+    return LoadedPolicy(policy, norm, state.get("meta", {}))

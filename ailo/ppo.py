@@ -1,0 +1,224 @@
+"""MaxEnt PPO (SPEC section 3): the one policy optimizer every algorithm uses.
+
+Per-step reward handed to PPO is ``r_t - alpha * log pi(a_t|s_t)`` where ``r_t`` comes from a
+pluggable source (the env for expert training and the ``rl`` oracle; a learned reward for the
+imitation algorithms) and ``alpha`` is tuned as in SAC (Haarnoja et al. 2018) towards the entropy
+target ``-|A|``: ``J(alpha) = alpha * (H(pi) - H_target)`` is minimized, so alpha falls while the
+policy's entropy is above target and rises when it is below.
+
+Choices written down here (SPEC leaves them open):
+
+* The observation normalizer is frozen during a rollout and updated with the rollout's states right
+  before the update; the PPO "old" log-probabilities and values are then recomputed under the new
+  statistics, so every ratio starts at exactly 1. The behaviour log-probs stored in the batch stay
+  untouched for importance weights.
+* ``normalize_reward`` divides the source reward by the running std of the discounted return
+  (Engstrom et al. 2020's reward scaling); on for expert training, off for learned rewards.
+* Advantages are normalized per minibatch; the gradient norm is clipped at ``max_grad_norm``.
+* The entropy of the Gaussian policy is analytic (state-independent log-std); the alpha loss uses it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import gymnasium as gym
+import numpy as np
+import torch
+from torch import nn
+
+from ailo.nets import CategoricalPolicy, RunningNorm, ValueNet, default_entropy_target, make_policy
+from ailo.rollout import Batch, gae
+
+
+@dataclass
+class PPOConfig:
+    """Hyperparameters of MaxEnt PPO (defaults: the paper's Table 3)."""
+
+    n_envs: int = 1
+    """Environments stepped in lock-step."""
+    n_steps: int = 2048
+    """Rollout length per env per iteration."""
+    minibatch: int = 64
+    """Minibatch size of the PPO update."""
+    epochs: int = 5
+    """Passes over the rollout per iteration."""
+    lr: float = 1e-4
+    """Adam learning rate of policy and critic."""
+    lr_anneal: bool = False
+    """Decay the learning rate linearly to 0 over the run."""
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip: float = 0.2
+    """PPO ratio clipping."""
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    hidden: tuple = (64, 64)
+    """Hidden layers of policy and critic (tanh)."""
+    init_alpha: float = 0.01
+    """Initial entropy coefficient."""
+    alpha_lr: float = 3e-3
+    """Adam learning rate of log(alpha); ``alpha_updates`` steps per iteration."""
+    alpha_updates: int = 5
+    entropy_target: float | None = None
+    """Target entropy; ``None`` means ``-|A|`` (continuous) or ``0.5 log n`` (discrete)."""
+    normalize_obs: bool = True
+    normalize_reward: bool = False
+
+    @property
+    def batch_size(self) -> int:
+        return self.n_envs * self.n_steps
+
+    def validate(self) -> None:
+        for name in ("n_envs", "n_steps", "minibatch", "epochs"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be at least 1")
+        if self.minibatch > self.batch_size:
+            raise ValueError(f"minibatch {self.minibatch} exceeds the rollout size {self.batch_size}")
+
+
+class MaxEntPPO:
+    """Policy, critic, normalizer and entropy coefficient, with their optimizers."""
+
+    def __init__(self, obs_space: gym.Space, act_space: gym.Space, cfg: PPOConfig, total_iterations: int = 1):
+        cfg.validate()
+        self.cfg = cfg
+        self.policy = make_policy(obs_space, act_space, cfg.hidden)
+        self.value = ValueNet(obs_space.shape[0], cfg.hidden)
+        self.obs_norm = RunningNorm(obs_space.shape[0])
+        self.params = list(self.policy.parameters()) + list(self.value.parameters())
+        self.opt = torch.optim.Adam(self.params, lr=cfg.lr, eps=1e-5, fused=True)
+        self.log_alpha = torch.tensor(float(np.log(cfg.init_alpha)), requires_grad=True)
+        self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=cfg.alpha_lr)
+        self.entropy_target = cfg.entropy_target if cfg.entropy_target is not None else default_entropy_target(act_space)
+        self.ret_norm = RunningNorm(1)
+        self.ret_acc = np.zeros(cfg.n_envs)
+        self.total_iterations = max(1, int(total_iterations))
+        self.iteration = 0
+
+    @property
+    def alpha(self) -> float:
+        return float(self.log_alpha.detach().exp())
+
+    def normalize(self, obs: np.ndarray) -> np.ndarray:
+        return self.obs_norm.normalize(obs) if self.cfg.normalize_obs else obs
+
+    # -- the pluggable reward --------------------------------------------------------------------
+    def shaped_reward(self, batch: Batch, reward: np.ndarray) -> np.ndarray:
+        """``r_t - alpha log pi(a_t|s_t)``, ``r_t`` scaled by the return std if configured."""
+        reward = np.asarray(reward, dtype=np.float64)
+        if self.cfg.normalize_reward:
+            rets = np.empty_like(reward)
+            for t in range(reward.shape[0]):
+                self.ret_acc = self.ret_acc * self.cfg.gamma + reward[t]
+                rets[t] = self.ret_acc
+                self.ret_acc[batch.done[t]] = 0.0
+            self.ret_norm.update(rets.reshape(-1, 1))
+            reward = reward / np.sqrt(self.ret_norm.var[0] + 1e-8)
+        return reward - self.alpha * batch.logp
+
+    def entropy(self, obs_t: torch.Tensor) -> torch.Tensor:
+        if isinstance(self.policy, CategoricalPolicy):
+            p = self.policy.probs(obs_t)
+            return -(p * torch.log(p.clamp_min(1e-12))).sum(-1).mean()
+        return self.policy.entropy()
+
+    # -- one PPO iteration -----------------------------------------------------------------------
+    def update(self, batch: Batch, reward: np.ndarray, rng: np.random.Generator) -> dict:
+        """One MaxEnt PPO update on ``batch`` with source reward ``reward`` (shape ``(T, N)``)."""
+        cfg = self.cfg
+        shaped = self.shaped_reward(batch, reward)
+        if cfg.normalize_obs:
+            self.obs_norm.update(batch.flat("obs"))
+        T, N = batch.n_steps, batch.n_envs
+        obs = torch.as_tensor(self.normalize(batch.flat("obs")), dtype=torch.float32)
+        nxt = torch.as_tensor(self.normalize(batch.flat("next_obs")), dtype=torch.float32)
+        act = torch.as_tensor(batch.flat("act"), dtype=torch.float32)
+        with torch.no_grad():
+            v = self.value(obs).numpy().reshape(T, N).astype(np.float64)
+            v_next = self.value(nxt).numpy().reshape(T, N).astype(np.float64)
+            logp_old = self.policy.log_prob(obs, act)
+        adv, ret = gae(shaped, v, v_next, batch.terminated, batch.done, cfg.gamma, cfg.gae_lambda)
+        adv_t = torch.as_tensor(adv.reshape(-1), dtype=torch.float32)
+        ret_t = torch.as_tensor(ret.reshape(-1), dtype=torch.float32)
+
+        if cfg.lr_anneal:
+            frac = 1.0 - self.iteration / self.total_iterations
+            for g in self.opt.param_groups:
+                g["lr"] = cfg.lr * max(frac, 0.0)
+
+        n = T * N
+        stats = {"policy_loss": 0.0, "value_loss": 0.0, "approx_kl": 0.0, "clip_frac": 0.0}
+        steps = 0
+        for _ in range(cfg.epochs):
+            perm = rng.permutation(n)
+            for start in range(0, n - cfg.minibatch + 1, cfg.minibatch):
+                idx = torch.as_tensor(perm[start:start + cfg.minibatch])
+                logp = self.policy.log_prob(obs[idx], act[idx])
+                log_ratio = logp - logp_old[idx]
+                ratio = log_ratio.exp()
+                a = adv_t[idx]
+                a = (a - a.mean()) / (a.std() + 1e-8)
+                pg_loss = -torch.min(ratio * a, ratio.clamp(1 - cfg.clip, 1 + cfg.clip) * a).mean()
+                v_loss = (self.value(obs[idx]) - ret_t[idx]).pow(2).mean()
+                loss = pg_loss + cfg.vf_coef * v_loss
+                self.opt.zero_grad(set_to_none=True)
+                loss.backward()
+                nn.utils.clip_grad_norm_(self.params, cfg.max_grad_norm, foreach=True)
+                self.opt.step()
+                with torch.no_grad():
+                    stats["policy_loss"] += float(pg_loss)
+                    stats["value_loss"] += float(v_loss)
+                    stats["approx_kl"] += float(((ratio - 1) - log_ratio).mean())
+                    stats["clip_frac"] += float(((ratio - 1).abs() > cfg.clip).float().mean())
+                steps += 1
+        for k in stats:
+            stats[k] /= max(steps, 1)
+
+        # entropy coefficient: J(alpha) = alpha * (H - H_target), in log space
+        with torch.no_grad():
+            ent = float(self.entropy(obs))
+        for _ in range(cfg.alpha_updates):
+            alpha_loss = self.log_alpha.exp() * (ent - self.entropy_target)
+            self.alpha_opt.zero_grad(set_to_none=True)
+            alpha_loss.backward()
+            self.alpha_opt.step()
+            with torch.no_grad():
+                self.log_alpha.clamp_(-20.0, 2.0)
+        self.policy.sync_numpy()
+        self.iteration += 1
+        var_ret = float(np.var(ret))
+        stats.update({
+            "entropy": ent,
+            "alpha": self.alpha,
+            "explained_variance": float(1 - np.var(ret - v) / var_ret) if var_ret > 0 else 0.0,
+            "ppo_reward_mean": float(np.mean(reward)),
+        })
+        return stats
+
+    # -- state ----------------------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        return {
+            "policy": self.policy.state_dict(),
+            "value": self.value.state_dict(),
+            "opt": self.opt.state_dict(),
+            "log_alpha": self.log_alpha.detach().clone(),
+            "alpha_opt": self.alpha_opt.state_dict(),
+            "obs_norm": self.obs_norm.state_dict(),
+            "ret_norm": self.ret_norm.state_dict(),
+            "ret_acc": self.ret_acc.copy(),
+            "iteration": self.iteration,
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        self.policy.load_state_dict(state["policy"])
+        self.value.load_state_dict(state["value"])
+        self.opt.load_state_dict(state["opt"])
+        with torch.no_grad():
+            self.log_alpha.copy_(state["log_alpha"])
+        self.alpha_opt.load_state_dict(state["alpha_opt"])
+        self.obs_norm.load_state_dict(state["obs_norm"])
+        self.ret_norm.load_state_dict(state["ret_norm"])
+        self.ret_acc = np.array(state["ret_acc"], dtype=np.float64)
+        self.iteration = int(state["iteration"])
+        self.policy.sync_numpy()

@@ -1,0 +1,194 @@
+"""Vectorized environments, the one rollout loop, and GAE.
+
+Every algorithm collects experience through :func:`collect`, which fills a :class:`Batch` shaped
+``(n_steps, n_envs, ...)`` (the Stable-Baselines3 layout).
+
+Episode boundaries. :class:`VecEnv` resets an env on the *same* step its episode ends and keeps
+the true successor state in ``Batch.next_obs``: ``(obs[t], next_obs[t])`` is always a real
+transition of one episode, never the last state of one episode paired with the first of the next
+(the trap of Gymnasium 1.x's default next-step autoreset). ``terminated`` marks a true terminal
+state (no bootstrap); ``truncated`` marks the time limit (bootstrap from ``V(next_obs)``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import gymnasium as gym
+import numpy as np
+
+from ailo.nets import action_dim
+from ailo.tasks import Mismatch, TaskSpec, get_env_state, get_task, make_env, parse_mismatch, set_env_state
+
+
+def train_env_seed(seed: int, index: int) -> int:
+    """Seed of training env ``index``: even numbers. Evaluation uses odd ones (:func:`eval_env_seed`)."""
+    return 2 * (seed * 100_000 + index)
+
+
+def eval_env_seed(seed: int, episode: int) -> int:
+    return 2 * (seed * 100_000 + episode) + 1
+
+
+class VecEnv:
+    """``n`` environments stepped in lock-step in this process, with same-step autoreset.
+
+    Time limits are counted here (``task.max_episode_steps``). After each :meth:`step` the
+    attribute ``obs`` holds the observations to act on next (reset observations where an
+    episode just ended).
+    """
+
+    def __init__(self, task: TaskSpec | str, mismatch: Mismatch | str, n_envs: int, seed: int):
+        self.task = get_task(task) if isinstance(task, str) else task
+        self.mismatch = parse_mismatch(mismatch, self.task) if isinstance(mismatch, str) else mismatch
+        self.n = int(n_envs)
+        self.seed = int(seed)
+        self.envs = [make_env(self.task, self.mismatch) for _ in range(self.n)]
+        first = self.envs[0]
+        self.observation_space: gym.Space = first.observation_space
+        self.action_space: gym.Space = first.action_space
+        self.discrete = isinstance(self.action_space, gym.spaces.Discrete)
+        self.max_steps = int(getattr(first, "max_episode_steps", self.task.max_episode_steps))
+        if not self.discrete:
+            self.low, self.high = self.action_space.low.astype(np.float64), self.action_space.high.astype(np.float64)
+        self.obs = np.zeros((self.n, self.observation_space.shape[0]), dtype=np.float64)
+        self.ep_len = np.zeros(self.n, dtype=np.int64)
+        self.ep_ret = np.zeros(self.n, dtype=np.float64)
+
+    def reset(self) -> np.ndarray:
+        for i, env in enumerate(self.envs):
+            self.obs[i] = env.reset(seed=train_env_seed(self.seed, i))[0]
+        self.ep_len[:] = 0
+        self.ep_ret[:] = 0.0
+        return self.obs
+
+    def env_action(self, act: np.ndarray) -> np.ndarray:
+        return act.astype(np.int64).reshape(-1) if self.discrete else np.clip(act, self.low, self.high)
+
+    def step(self, act: np.ndarray):
+        """Step every env with ``act`` (policy output; clipped to the bounds here).
+
+        Returns ``(next_obs, reward, terminated, truncated, finished)`` where ``next_obs`` is the
+        true successor of ``self.obs`` (the final state at an episode end) and ``finished`` is a
+        list of ``(return, length)`` of the episodes that ended on this step.
+        """
+        env_act = self.env_action(act)
+        next_obs = np.empty_like(self.obs)
+        rew = np.empty(self.n, dtype=np.float64)
+        term = np.zeros(self.n, dtype=bool)
+        trunc = np.zeros(self.n, dtype=bool)
+        finished = []
+        for i, env in enumerate(self.envs):
+            o, r, te, _, _ = env.step(env_act[i])
+            next_obs[i] = o
+            rew[i] = r
+            self.ep_len[i] += 1
+            self.ep_ret[i] += r
+            term[i] = te
+            trunc[i] = (not te) and self.ep_len[i] >= self.max_steps
+            if te or trunc[i]:
+                finished.append((float(self.ep_ret[i]), int(self.ep_len[i])))
+                self.obs[i] = env.reset()[0]
+                self.ep_len[i] = 0
+                self.ep_ret[i] = 0.0
+            else:
+                self.obs[i] = o
+        return next_obs, rew, term, trunc, finished
+
+    def state_dict(self) -> dict:
+        return {
+            "envs": [get_env_state(env) for env in self.envs],
+            "obs": self.obs.copy(),
+            "ep_len": self.ep_len.copy(),
+            "ep_ret": self.ep_ret.copy(),
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        if len(state["envs"]) != self.n:
+            raise ValueError("checkpoint has a different number of envs")
+        for env, s in zip(self.envs, state["envs"]):
+            set_env_state(env, s)
+        self.obs = np.array(state["obs"], dtype=np.float64)
+        self.ep_len = np.array(state["ep_len"], dtype=np.int64)
+        self.ep_ret = np.array(state["ep_ret"], dtype=np.float64)
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()
+
+
+@dataclass
+class Batch:
+    """One rollout, arrays shaped ``(n_steps, n_envs, ...)``; observations are raw (unnormalized)."""
+
+    obs: np.ndarray
+    next_obs: np.ndarray
+    act: np.ndarray
+    logp: np.ndarray
+    """log pi(a|s) of the behaviour policy at sampling time (used for importance weights)."""
+    env_reward: np.ndarray
+    """The task's true reward: only the ``rl`` oracle and expert training may use it."""
+    terminated: np.ndarray
+    truncated: np.ndarray
+    episodes: list = field(default_factory=list)
+    """``(return, length)`` of every training episode that ended during this rollout."""
+
+    @property
+    def done(self) -> np.ndarray:
+        return self.terminated | self.truncated
+
+    @property
+    def n_steps(self) -> int:
+        return self.obs.shape[0]
+
+    @property
+    def n_envs(self) -> int:
+        return self.obs.shape[1]
+
+    def flat(self, name: str) -> np.ndarray:
+        x = getattr(self, name)
+        return x.reshape(x.shape[0] * x.shape[1], *x.shape[2:])
+
+
+def collect(vec: VecEnv, policy, normalize: Callable[[np.ndarray], np.ndarray], n_steps: int,
+            rng: np.random.Generator) -> Batch:
+    """Run ``policy`` on ``normalize(obs)`` for ``n_steps`` in every env (sampling from ``rng``)."""
+    n, od, ad = vec.n, vec.observation_space.shape[0], action_dim(vec.action_space)
+    obs = np.empty((n_steps, n, od))
+    next_obs = np.empty((n_steps, n, od))
+    act = np.empty((n_steps, n, ad))
+    logp = np.empty((n_steps, n))
+    rew = np.empty((n_steps, n))
+    term = np.empty((n_steps, n), dtype=bool)
+    trunc = np.empty((n_steps, n), dtype=bool)
+    episodes = []
+    for t in range(n_steps):
+        obs[t] = vec.obs
+        a, lp = policy.act_np(normalize(vec.obs), rng)
+        act[t] = a.reshape(n, ad)
+        logp[t] = lp
+        next_obs[t], rew[t], term[t], trunc[t], fin = vec.step(a)
+        episodes.extend(fin)
+    return Batch(obs, next_obs, act, logp, rew, term, trunc, episodes)
+
+
+def gae(rewards: np.ndarray, values: np.ndarray, next_values: np.ndarray, terminated: np.ndarray,
+        done: np.ndarray, gamma: float, lam: float) -> tuple[np.ndarray, np.ndarray]:
+    """Generalized advantage estimation over ``(T, N)`` arrays.
+
+    ``next_values[t] = V(next_obs[t])`` is the value of the true successor, so the TD error
+    ``r_t + gamma * (1 - terminated_t) * V(s'_t) - V(s_t)`` bootstraps at time-limit truncation and
+    not at termination; ``done`` (either) stops the advantage from flowing across episodes.
+    Returns ``(advantages, returns)`` with ``returns = advantages + values``.
+    """
+    T = rewards.shape[0]
+    adv = np.zeros_like(rewards, dtype=np.float64)
+    nonterminal = 1.0 - terminated.astype(np.float64)
+    cont = 1.0 - done.astype(np.float64)
+    last = np.zeros(rewards.shape[1:], dtype=np.float64)
+    for t in reversed(range(T)):
+        delta = rewards[t] + gamma * nonterminal[t] * next_values[t] - values[t]
+        last = delta + gamma * lam * cont[t] * last
+        adv[t] = last
+    return adv, adv + values

@@ -1,0 +1,270 @@
+"""Task registry and dynamics mismatch (SPEC section 2).
+
+A *task* names an environment; a *mismatch* is a string such as ``heavy``, ``drag:3`` or
+``heavy:1.5+drag:3`` that turns the expert's MDP (e-MDP) into the learner's (l-MDP). Both are
+parsed and validated here and only here.
+
+Adding another Gymnasium MuJoCo task is one entry in :data:`TASKS`.
+
+Mismatch kinds for MuJoCo tasks (applied to the compiled ``MjModel`` after ``make``):
+
+* ``heavy[:k]`` (default k=2): density of every body times k, i.e. ``body_mass`` and
+  ``body_inertia`` times k.
+* ``light[:k]`` (default k=0.5): ``opt.gravity`` times k.
+* ``drag[:k]`` (default k=2): ``dof_damping`` and ``dof_frictionloss`` times k for every dof that is
+  not part of the root (the joints of bodies attached to the world: Hopper's rootx/rootz/rooty,
+  Ant's and Humanoid's free joint).
+
+Terms compose with ``+``; repeated kinds multiply (``heavy:2+heavy:1.5`` is ``heavy:3``). After the
+change :func:`mujoco.mj_setConst` recomputes the model's derived constants.
+
+The built-in ``grid`` task (paper Appendix A.3) accepts ``none`` and ``nodiag``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import gymnasium as gym
+import numpy as np
+
+from ailo.errors import AiloError
+from ailo.gridworld import GridWorld
+
+# MuJoCo writes warnings to MUJOCO_LOG.TXT in the working directory unless a handler is set;
+# route them to Python's warnings so no stage leaves that file behind.
+try:  # pragma: no cover - depends on the mujoco build
+    import warnings
+
+    import mujoco
+
+    mujoco.set_mju_user_warning(lambda msg: warnings.warn(f"MuJoCo: {msg}", RuntimeWarning, stacklevel=1))
+except Exception:  # noqa: BLE001
+    mujoco = None  # type: ignore[assignment]
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """One task: how to make its environment, and its defaults."""
+
+    name: str
+    env_id: str | None
+    """Gymnasium id for MuJoCo tasks; ``None`` for a built-in task with a ``factory``."""
+    max_episode_steps: int = 1000
+    demo_transitions: int = 50
+    """Default number of expert transitions in a demonstration file (paper A.2)."""
+    mismatch_kinds: tuple[str, ...] = ("heavy", "light", "drag")
+    factory: Callable[..., gym.Env] | None = field(default=None, compare=False)
+
+
+TASKS: dict[str, TaskSpec] = {
+    "hopper": TaskSpec("hopper", "Hopper-v5"),
+    "halfcheetah": TaskSpec("halfcheetah", "HalfCheetah-v5"),
+    "walker": TaskSpec("walker", "Walker2d-v5"),
+    "ant": TaskSpec("ant", "Ant-v5"),
+    "humanoid": TaskSpec("humanoid", "Humanoid-v5", demo_transitions=1000),
+    "grid": TaskSpec("grid", None, max_episode_steps=20, demo_transitions=5, mismatch_kinds=("nodiag",),
+                     factory=GridWorld),
+}
+
+#: Default factor of each mismatch kind; ``None`` for kinds that take no factor.
+MISMATCH_DEFAULTS: dict[str, float | None] = {"heavy": 2.0, "light": 0.5, "drag": 2.0, "nodiag": None}
+
+
+def get_task(name: str) -> TaskSpec:
+    try:
+        return TASKS[name]
+    except KeyError:
+        raise AiloError(f"unknown task {name!r}: use one of {', '.join(TASKS)}") from None
+
+
+@dataclass(frozen=True)
+class Mismatch:
+    """A parsed mismatch: an ordered tuple of ``(kind, factor)`` terms; empty means ``none``."""
+
+    terms: tuple[tuple[str, float], ...] = ()
+
+    def factor(self, kind: str) -> float:
+        """The product of the factors of every term of ``kind`` (1.0 when absent)."""
+        out = 1.0
+        for k, f in self.terms:
+            if k == kind:
+                out *= f
+        return out
+
+    def has(self, kind: str) -> bool:
+        return any(k == kind for k, _ in self.terms)
+
+    @property
+    def is_none(self) -> bool:
+        return not self.terms
+
+    def __str__(self) -> str:
+        if not self.terms:
+            return "none"
+        parts = []
+        for k, f in self.terms:
+            parts.append(k if MISMATCH_DEFAULTS[k] is None else f"{k}:{f:g}")
+        return "+".join(parts)
+
+
+_MISMATCH_HELP = "use none, heavy[:k], light[:k], drag[:k] or a '+' composition such as heavy:1.5+drag:3"
+
+
+def parse_mismatch(text: str, task: TaskSpec | str | None = None) -> Mismatch:
+    """Parse ``none`` / ``heavy[:k]`` / ``light[:k]`` / ``drag[:k]`` / ``a+b`` into a :class:`Mismatch`.
+
+    With ``task`` given, also check that every kind applies to that task.
+    """
+    if isinstance(task, str):
+        task = get_task(task)
+    raw = (text or "").strip().lower()
+    if raw in ("", "none"):
+        return Mismatch()
+    terms = []
+    for part in raw.split("+"):
+        part = part.strip()
+        kind, sep, value = part.partition(":")
+        if kind not in MISMATCH_DEFAULTS:
+            raise AiloError(f"unknown mismatch {kind!r} in {text!r}: {_MISMATCH_HELP}")
+        default = MISMATCH_DEFAULTS[kind]
+        if default is None:
+            if sep:
+                raise AiloError(f"mismatch {kind!r} takes no factor (got {part!r}): write just {kind!r}")
+            factor = 1.0
+        elif not sep:
+            factor = default
+        else:
+            try:
+                factor = float(value)
+            except ValueError:
+                raise AiloError(f"mismatch factor {value!r} in {text!r} is not a number: write e.g. {kind}:2") from None
+            if not math.isfinite(factor) or factor <= 0:
+                raise AiloError(f"mismatch factor in {part!r} must be a positive finite number: write e.g. {kind}:2")
+        terms.append((kind, factor))
+    mm = Mismatch(tuple(terms))
+    if task is not None:
+        bad = [k for k, _ in mm.terms if k not in task.mismatch_kinds]
+        if bad:
+            raise AiloError(
+                f"mismatch {bad[0]!r} does not apply to task {task.name!r}: use none or "
+                f"{', '.join(task.mismatch_kinds)}"
+            )
+    return mm
+
+
+# -- MuJoCo ---------------------------------------------------------------------------------------
+
+def root_dofs(model) -> np.ndarray:
+    """Boolean mask over dofs: True for dofs of joints on bodies attached to the world body."""
+    mask = np.zeros(model.nv, dtype=bool)
+    for j in range(model.njnt):
+        body = model.jnt_bodyid[j]
+        if model.body_parentid[body] == 0:
+            start = model.jnt_dofadr[j]
+            width = {0: 6, 1: 3, 2: 1, 3: 1}[int(model.jnt_type[j])]
+            mask[start:start + width] = True
+    return mask
+
+
+def apply_mismatch(model, data, mismatch: Mismatch) -> None:
+    """Scale the compiled model in place by ``mismatch`` and recompute its derived constants."""
+    if mismatch.is_none:
+        return
+    k = mismatch.factor("heavy")
+    if k != 1.0:
+        model.body_mass[:] *= k
+        model.body_inertia[:] *= k
+    g = mismatch.factor("light")
+    if g != 1.0:
+        model.opt.gravity[:] *= g
+    d = mismatch.factor("drag")
+    if d != 1.0:
+        dofs = ~root_dofs(model)
+        model.dof_damping[dofs] *= d
+        model.dof_frictionloss[dofs] *= d
+    mujoco.mj_setConst(model, data)
+
+
+def physical_parameters(env: gym.Env) -> dict:
+    """The parameters a mismatch touches, as plain JSON-able values."""
+    base = env.unwrapped
+    if isinstance(base, GridWorld):
+        return {"grid_size": base.size, "diagonal_moves": base.allow_diagonal}
+    model = base.model
+    dofs = ~root_dofs(model)
+    return {
+        "total_mass": float(model.body_mass.sum()),
+        "gravity": [float(v) for v in model.opt.gravity],
+        "actuated_dof_damping": [float(v) for v in model.dof_damping[dofs]],
+        "actuated_dof_frictionloss": [float(v) for v in model.dof_frictionloss[dofs]],
+    }
+
+
+def make_env(task: TaskSpec | str, mismatch: Mismatch | str = "none") -> gym.Env:
+    """Create one un-wrapped environment of ``task`` with ``mismatch`` applied.
+
+    Time limits are enforced by :class:`ailo.vec_env.VecEnv`, not by a Gymnasium wrapper, so the
+    returned env never truncates by itself.
+    """
+    task = get_task(task) if isinstance(task, str) else task
+    mm = parse_mismatch(mismatch, task) if isinstance(mismatch, str) else mismatch
+    if task.factory is not None:
+        if task.name == "grid":
+            return task.factory(allow_diagonal=not mm.has("nodiag"))
+        return task.factory()
+    env = gym.make(task.env_id, disable_env_checker=True).unwrapped
+    apply_mismatch(env.model, env.data, mm)
+    return env
+
+
+def describe(task: str, mismatch: str) -> dict:
+    """What a mismatch does: the touched parameters of the e-MDP and of the l-MDP, and the factors."""
+    spec = get_task(task)
+    mm = parse_mismatch(mismatch, spec)
+    e_env, l_env = make_env(spec, Mismatch()), make_env(spec, mm)
+    out = {
+        "task": spec.name,
+        "env_id": spec.env_id,
+        "mismatch": str(mm),
+        "factors": {kind: mm.factor(kind) for kind in spec.mismatch_kinds if MISMATCH_DEFAULTS[kind] is not None},
+        "e_mdp": physical_parameters(e_env),
+        "l_mdp": physical_parameters(l_env),
+    }
+    e_env.close()
+    l_env.close()
+    return out
+
+
+# -- exact state capture (for resuming a killed run) ----------------------------------------------
+
+def get_env_state(env: gym.Env) -> dict:
+    """Everything needed to continue ``env`` bit-for-bit: physics state and the env's RNG."""
+    base = env.unwrapped
+    state: dict = {"np_random": _rng_state(base.np_random)}
+    if isinstance(base, GridWorld):
+        state["grid"] = base.get_state()
+    else:
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        buf = np.empty(mujoco.mj_stateSize(base.model, spec), dtype=np.float64)
+        mujoco.mj_getState(base.model, base.data, buf, spec)
+        state["mj_state"] = buf
+    return state
+
+
+def set_env_state(env: gym.Env, state: dict) -> None:
+    base = env.unwrapped
+    base.np_random.bit_generator.state = state["np_random"]
+    if isinstance(base, GridWorld):
+        base.set_state_dict(state["grid"])
+    else:
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        # No mj_forward: the next mj_step recomputes every derived quantity from this state, and the
+        # pending observation is restored by the caller.
+        mujoco.mj_setState(base.model, base.data, np.asarray(state["mj_state"], dtype=np.float64), spec)
+
+
+def _rng_state(gen: np.random.Generator) -> dict:
+    return gen.bit_generator.state

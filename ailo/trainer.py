@@ -1,0 +1,274 @@
+"""The training loop shared by every algorithm, and the one place that holds a run's whole state.
+
+:class:`Trainer` owns the vectorized l-MDP, MaxEnt PPO (policy, critic, optimizers, normalizers,
+alpha), the algorithm's own networks, the NumPy and torch RNGs, the counters and the metric rows.
+:meth:`Trainer.state_dict` returns all of it, so a checkpoint taken at an iteration boundary resumes
+a killed run with results identical to an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import torch
+
+from ailo.algorithms import Context, build_params, get_algorithm
+from ailo.checkpoint import atomic_write, load_state, save_state
+from ailo.demos import Demos
+from ailo.errors import AiloError
+from ailo.evaluation import Evaluator
+from ailo.ppo import MaxEntPPO, PPOConfig
+from ailo.rollout import VecEnv, collect
+from ailo.tasks import get_task, parse_mismatch
+
+
+@dataclass
+class TrainConfig:
+    """One training run."""
+
+    task: str = "hopper"
+    """Task name (see ``ailo.tasks.TASKS``)."""
+    mismatch: str = "none"
+    """The l-MDP: the mismatch applied to the task where the learner acts."""
+    algo: str = "rl"
+    """Algorithm name (see ``ailo.algorithms``)."""
+    steps: int = 1_000_000
+    """Training env steps (rounded up to whole iterations)."""
+    seed: int = 0
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    algo_params: dict = field(default_factory=dict)
+    """Overrides of the algorithm's ``Params`` dataclass (dash- or underscore-case keys)."""
+    eval_every: int = 25
+    """Evaluate every this many iterations (0: only at the end)."""
+    eval_episodes: int = 5
+    """Episodes per evaluation during training (the final one uses ``final_eval_episodes``)."""
+    final_eval_episodes: int = 10
+    checkpoint_every: int = 10
+    """Write a resumable checkpoint every this many iterations (0: only at the end)."""
+
+    @property
+    def iterations(self) -> int:
+        return max(1, math.ceil(self.steps / self.ppo.batch_size))
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["ppo"]["hidden"] = list(self.ppo.hidden)
+        return d
+
+    @staticmethod
+    def from_dict(d: dict) -> "TrainConfig":
+        d = dict(d)
+        ppo = dict(d.pop("ppo", {}))
+        if "hidden" in ppo:
+            ppo["hidden"] = tuple(ppo["hidden"])
+        return TrainConfig(ppo=PPOConfig(**ppo), **d)
+
+
+def _nanmean(xs) -> float:
+    return float(np.mean(xs)) if len(xs) else float("nan")
+
+
+class Trainer:
+    """Runs ``cfg.algo`` in ``cfg.task`` under ``cfg.mismatch``; see the module docstring."""
+
+    def __init__(self, cfg: TrainConfig, demos: Demos | None = None, red=None):
+        self.cfg = cfg
+        self.spec = get_task(cfg.task)
+        self.mismatch = parse_mismatch(cfg.mismatch, self.spec)
+        algo_cls = get_algorithm(cfg.algo)
+        params = build_params(algo_cls.Params, cfg.algo_params)
+        if algo_cls.needs_demos and demos is None:
+            raise AiloError(f"algorithm {cfg.algo!r} imitates demonstrations: pass --demos FILE.h5")
+        if algo_cls.needs_red and red is None:
+            raise AiloError(f"algorithm {cfg.algo!r} needs a pretrained RED: run `ailo pretrain-red` and pass --red DIR")
+        torch.manual_seed(cfg.seed)
+        self.rng = np.random.default_rng(cfg.seed)
+        self.torch_gen = torch.Generator().manual_seed(cfg.seed)
+        self.vec = VecEnv(self.spec, self.mismatch, cfg.ppo.n_envs, cfg.seed)
+        if demos is not None:
+            demos.check_task(self.spec.name, self.vec.observation_space.shape[0])
+        self.demos = demos
+        self.vec.reset()
+        self.ppo = MaxEntPPO(self.vec.observation_space, self.vec.action_space, cfg.ppo, cfg.iterations)
+        ctx = Context(self.ppo, self.vec.observation_space, self.vec.action_space, self.rng, self.torch_gen, demos, red)
+        self.algo = algo_cls(ctx, params)
+        self.params = params
+        self.expert_mean = demos.expert_return_mean if demos is not None else None
+        self.iteration = 0
+        self.env_steps = 0
+        self.episodes = 0
+        self.wall_time = 0.0
+        self.rows: list[dict] = []
+        self.best: dict | None = None
+        """The learner with the best evaluation return so far: ``{iteration, eval_return, policy, obs_norm}``.
+        Model selection by true return is only legitimate where the true reward is allowed (expert
+        training); imitation runs report the final policy."""
+        self._evaluator: Evaluator | None = None
+
+    # -- evaluation -----------------------------------------------------------------------------
+    def evaluate(self, episodes: int) -> dict:
+        """Mean-action returns of the learner (and of the algorithm's extra policies) in the l-MDP."""
+        if self._evaluator is None or self._evaluator.episodes != episodes:
+            if self._evaluator is not None:
+                self._evaluator.close()
+            self._evaluator = Evaluator(self.spec, self.mismatch, episodes, self.cfg.seed)
+        out = {}
+        policies = {"eval": (self.ppo.policy, self.ppo.normalize)}
+        policies.update({k: (pol, norm.normalize) for k, (pol, norm) in self.algo.extra_policies().items()})
+        for name, (pol, normalize) in policies.items():
+            rets = self._evaluator.returns(pol, normalize)
+            out[f"{name}_return"] = float(np.mean(rets))
+            out[f"{name}_return_std"] = float(np.std(rets))
+            if self.expert_mean:
+                out[f"{name}_normalized"] = float(np.mean(rets) / self.expert_mean)
+        return out
+
+    # -- the loop -------------------------------------------------------------------------------
+    def step(self) -> dict:
+        """One iteration of Algorithm 1's skeleton; returns its metric row."""
+        cfg = self.cfg
+        t0 = time.perf_counter()
+        batch = collect(self.vec, self.ppo.policy, self.ppo.normalize, cfg.ppo.n_steps, self.rng)
+        t_roll = time.perf_counter() - t0
+        metrics = dict(self.algo.update_models(batch))
+        reward = self.algo.reward(batch)
+        metrics.update(self.algo.update_policy(batch, reward))
+        metrics.update(self.algo.after_policy(batch))
+        self.iteration += 1
+        self.env_steps += batch.n_steps * batch.n_envs
+        self.episodes += len(batch.episodes)
+        rets = [r for r, _ in batch.episodes]
+        row = {
+            "iteration": self.iteration,
+            "env_steps": self.env_steps,
+            "episodes": self.episodes,
+            "train_return": _nanmean(rets),
+            "train_length": _nanmean([n for _, n in batch.episodes]),
+        }
+        if self.expert_mean:
+            row["train_normalized"] = row["train_return"] / self.expert_mean
+        last = self.iteration == cfg.iterations
+        if last or (cfg.eval_every and self.iteration % cfg.eval_every == 0):
+            row.update(self.evaluate(cfg.final_eval_episodes if last else cfg.eval_episodes))
+            if self.best is None or row["eval_return"] > self.best["eval_return"]:
+                self.best = {"iteration": self.iteration, "env_steps": self.env_steps,
+                             "eval_return": row["eval_return"],
+                             "policy": {k: v.clone() for k, v in self.ppo.policy.state_dict().items()},
+                             "obs_norm": self.ppo.obs_norm.state_dict()}
+        row.update(metrics)
+        self.wall_time += time.perf_counter() - t0
+        row["rollout_time"] = t_roll
+        row["wall_time"] = self.wall_time
+        self.rows.append(row)
+        return row
+
+    def run(self, out: str | Path | None = None, progress: Callable[[dict], None] | None = None) -> dict:
+        """Train to ``cfg.steps``; with ``out``, write curve.csv and checkpoints there as it goes."""
+        cfg = self.cfg
+        while self.iteration < cfg.iterations:
+            row = self.step()
+            if progress is not None:
+                progress(row)
+            if out is not None and cfg.checkpoint_every and self.iteration % cfg.checkpoint_every == 0:
+                self.save_checkpoint(Path(out) / "checkpoint")
+                self.write_curve(Path(out) / "curve.csv")
+        if out is not None:
+            self.save_checkpoint(Path(out) / "checkpoint")
+            self.write_curve(Path(out) / "curve.csv")
+        return self.final_metrics()
+
+    def final_metrics(self) -> dict:
+        last = self.rows[-1] if self.rows else {}
+        tail = [r["train_return"] for r in self.rows[-10:] if not math.isnan(r["train_return"])]
+        out = {
+            "task": self.spec.name, "mismatch": str(self.mismatch), "algo": self.cfg.algo, "seed": self.cfg.seed,
+            "env_steps": self.env_steps, "iterations": self.iteration, "episodes": self.episodes,
+            "wall_time_s": self.wall_time, "steps_per_s": self.env_steps / self.wall_time if self.wall_time else None,
+            "train_return_last10": _nanmean(tail),
+            "expert_return_mean": self.expert_mean,
+        }
+        for k, v in last.items():
+            if k.startswith(("eval", "advisor")) and (k.endswith("_return") or k.endswith("_normalized")
+                                                      or k.endswith("_return_std")):
+                out[f"final_{k}"] = v
+        if self.expert_mean:
+            out["train_normalized_last10"] = out["train_return_last10"] / self.expert_mean
+        if self.best is not None:
+            out["best_eval_return"] = self.best["eval_return"]
+            out["best_eval_iteration"] = self.best["iteration"]
+        return out
+
+    # -- outputs --------------------------------------------------------------------------------
+    def write_curve(self, path: Path) -> None:
+        keys: list[str] = []
+        for r in self.rows:
+            keys.extend(k for k in r if k not in keys)
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, fieldnames=keys, restval="")
+        w.writeheader()
+        for r in self.rows:
+            w.writerow(r)
+        with atomic_write(path) as tmp:
+            tmp.write_text(buf.getvalue())
+
+    def state_dict(self) -> dict:
+        return {
+            "config": self.cfg.to_dict(),
+            "ppo": self.ppo.state_dict(),
+            "algo": self.algo.state_dict(),
+            "vec": self.vec.state_dict(),
+            "rng": self.rng.bit_generator.state,
+            "torch_gen": self.torch_gen.get_state(),
+            "torch_global": torch.get_rng_state(),
+            "counters": {"iteration": self.iteration, "env_steps": self.env_steps, "episodes": self.episodes,
+                         "wall_time": self.wall_time},
+            "rows": self.rows,
+            "best": self.best,
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        saved = TrainConfig.from_dict(state["config"])
+        for key in ("task", "mismatch", "algo", "seed"):
+            if getattr(saved, key) != getattr(self.cfg, key):
+                raise AiloError(f"checkpoint was written by a run with {key}={getattr(saved, key)!r}, not "
+                                f"{getattr(self.cfg, key)!r}: pass the same options or a fresh --out folder")
+        if saved.ppo != self.cfg.ppo:
+            raise AiloError("checkpoint was written with different PPO settings: pass the same options or a "
+                            "fresh --out folder")
+        try:
+            self.ppo.load_state_dict(state["ppo"])
+            self.algo.load_state_dict(state["algo"])
+            self.vec.load_state_dict(state["vec"])
+        except (KeyError, RuntimeError, ValueError) as e:
+            raise AiloError(f"checkpoint does not fit this run ({str(e).splitlines()[0][:80]}): use a fresh "
+                            f"--out folder") from None
+        self.rng.bit_generator.state = state["rng"]
+        self.torch_gen.set_state(state["torch_gen"])
+        torch.set_rng_state(state["torch_global"])
+        c = state["counters"]
+        self.iteration, self.env_steps = int(c["iteration"]), int(c["env_steps"])
+        self.episodes, self.wall_time = int(c["episodes"]), float(c["wall_time"])
+        self.rows = [dict(r) for r in state["rows"]]
+        self.best = state.get("best")
+
+    def save_checkpoint(self, folder: Path) -> None:
+        save_state(folder, "trainer", self.state_dict(), kind="checkpoint")
+
+    def resume(self, folder: Path) -> bool:
+        """Load ``folder`` if it holds a checkpoint; returns whether it did."""
+        if not (Path(folder) / "trainer.json").exists():
+            return False
+        self.load_state_dict(load_state(folder, "trainer", kind="checkpoint"))
+        return True
+
+    def close(self) -> None:
+        self.vec.close()
+        if self._evaluator is not None:
+            self._evaluator.close()

@@ -1,0 +1,1 @@
+"""The ``ailo`` command line: a thin typer shell over :mod:`stages`."""

@@ -1,0 +1,68 @@
+"""Stage ``collect-expert``: run the expert in its MDP, subsample transitions, write the HDF5 demos.
+
+The expert acts with its mean action for ``rollouts`` full episodes on evaluation seeds. Its mean
+and std return over those episodes become the normalizer stored in the file. ``transitions``
+pairs ``(s, s')`` are drawn uniformly without replacement from all steps of all rollouts (paper
+A.2: 50 transitions, 1000 for Humanoid); a pair never spans two episodes.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ailo.demos import write_demos
+from ailo.errors import AiloError
+from ailo.evaluation import Evaluator
+from ailo.gridworld import DiagonalExpert, GridWorld
+from ailo.policy_io import LoadedPolicy, load_policy
+from ailo.tasks import get_task
+
+
+def resolve_policy_dir(path: str | Path) -> Path:
+    """Accept either a policy folder or a run folder that contains ``policy/``."""
+    path = Path(path)
+    if (path / "policy" / "policy.json").exists():
+        return path / "policy"
+    return path
+
+
+def _scripted(expert: str) -> LoadedPolicy:
+    task = expert.split(":", 1)[1]
+    if task != "grid":
+        raise AiloError(f"no scripted expert for task {task!r}: use scripted:grid or a folder from `ailo train-expert`")
+    return LoadedPolicy(DiagonalExpert(GridWorld().size), None, {"task": "grid", "mismatch": "none"})
+
+
+def collect_expert(expert: str | Path, out: str | Path, transitions: int | None = None, rollouts: int = 10,
+                   seed: int = 0) -> dict:
+    """Write demonstrations of ``expert`` (a run/policy folder, or ``scripted:grid``) to ``out``."""
+    if str(expert).startswith("scripted:"):
+        loaded = _scripted(str(expert))
+    else:
+        loaded = load_policy(resolve_policy_dir(expert))
+    task = loaded.meta.get("task")
+    mismatch = loaded.meta.get("mismatch", "none")
+    spec = get_task(task)
+    n = transitions if transitions is not None else spec.demo_transitions
+    ev = Evaluator(spec, mismatch, rollouts, seed)
+    try:
+        if ev.vec.observation_space.shape[0] != loaded.policy.obs_dim:
+            raise AiloError(f"expert {expert} expects obs_dim {loaded.policy.obs_dim}, task {task} has "
+                            f"{ev.vec.observation_space.shape[0]}: re-train the expert with this version")
+        returns, episodes = ev.run(loaded.policy, loaded.normalize, record=True)
+    finally:
+        ev.close()
+    obs = np.concatenate([e[0] for e in episodes])
+    nxt = np.concatenate([e[1] for e in episodes])
+    if n > len(obs):
+        raise AiloError(f"asked for {n} transitions but {rollouts} rollouts gave only {len(obs)}: "
+                        f"pass more --rollouts or fewer --transitions")
+    idx = np.sort(np.random.default_rng(seed).choice(len(obs), n, replace=False))
+    write_demos(out, obs[idx], nxt[idx], task=task, mismatch=mismatch, expert_return_mean=float(np.mean(returns)),
+                expert_return_std=float(np.std(returns)), n_rollouts=rollouts, seed=seed,
+                extra={"expert_path": str(expert), "pool_transitions": int(len(obs))})
+    return {"out": str(out), "task": task, "mismatch": mismatch, "transitions": n, "rollouts": rollouts,
+            "pool_transitions": int(len(obs)), "expert_return_mean": float(np.mean(returns)),
+            "expert_return_std": float(np.std(returns))}

@@ -1,0 +1,78 @@
+"""What several stages share: building configs from options, running a trainer with progress, and
+writing a run folder (policy, metrics, curve, config, checkpoint)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+from ailo.algorithms import build_params
+from ailo.checkpoint import write_json
+from ailo.nets import RunningNorm, make_policy
+from ailo.policy_io import save_policy
+from ailo.ppo import PPOConfig
+from ailo.trainer import TrainConfig, Trainer
+
+
+def ppo_config(overrides: dict | None = None, **explicit) -> PPOConfig:
+    """A :class:`PPOConfig` from explicit options (None = default) plus ``key=value`` overrides."""
+    merged = {k: v for k, v in explicit.items() if v is not None}
+    merged.update(overrides or {})
+    return build_params(PPOConfig, merged)
+
+
+def _fmt(v) -> str:
+    return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.3g}"
+
+
+def run_training(cfg: TrainConfig, out: str | Path, demos=None, red=None, resume: bool = False,
+                 show_progress: bool = True, meta: dict | None = None) -> dict:
+    """Train, then write ``out/{policy.*, metrics.json, curve.csv, config.json, checkpoint/}``."""
+    out = Path(out)
+    trainer = Trainer(cfg, demos=demos, red=red)
+    try:
+        if resume:
+            trainer.resume(out / "checkpoint")
+        out.mkdir(parents=True, exist_ok=True)
+        write_json(out / "config.json", {"train": cfg.to_dict(), "algo_params": vars(trainer.params), **(meta or {})})
+        label = f"{cfg.algo} {cfg.task}/{trainer.mismatch}"
+        with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+                      TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TimeRemainingColumn(),
+                      disable=not show_progress, transient=False) as bar:
+            task = bar.add_task(label, total=cfg.iterations * cfg.ppo.batch_size, completed=trainer.env_steps, info="")
+            best = {"ret": None}
+
+            def progress(row: dict) -> None:
+                if not math.isnan(row["train_return"]):
+                    best["ret"] = row["train_return"]
+                info = f"return {_fmt(best['ret'])}"
+                if "eval_normalized" in row:
+                    info += f" | eval norm {_fmt(row['eval_normalized'])}"
+                elif "eval_return" in row:
+                    info += f" | eval {_fmt(row['eval_return'])}"
+                bar.update(task, completed=row["env_steps"], info=info)
+
+            metrics = trainer.run(out, progress)
+        save_policy(out / "policy", trainer.ppo.policy, trainer.ppo.obs_norm if cfg.ppo.normalize_obs else None,
+                    {"task": cfg.task, "mismatch": str(trainer.mismatch), "algo": cfg.algo, "seed": cfg.seed,
+                     "env_steps": trainer.env_steps})
+        if cfg.algo == "rl" and trainer.best is not None:
+            # true-reward runs (experts, the oracle) may select by evaluation return
+            best = make_policy(trainer.vec.observation_space, trainer.vec.action_space, cfg.ppo.hidden)
+            best.load_state_dict(trainer.best["policy"])
+            best.sync_numpy()
+            best_norm = RunningNorm(trainer.vec.observation_space.shape[0])
+            best_norm.load_state_dict(trainer.best["obs_norm"])
+            save_policy(out / "best_policy", best, best_norm if cfg.ppo.normalize_obs else None,
+                        {"task": cfg.task, "mismatch": str(trainer.mismatch), "algo": cfg.algo, "seed": cfg.seed,
+                         "env_steps": trainer.best["env_steps"], "selected_by": "best evaluation return",
+                         "eval_return": trainer.best["eval_return"]})
+        for name, (pol, norm) in trainer.algo.extra_policies().items():
+            save_policy(out / name, pol, norm,
+                        {"task": cfg.task, "mismatch": str(trainer.mismatch), "algo": cfg.algo, "role": name})
+        write_json(out / "metrics.json", metrics)
+        return metrics
+    finally:
+        trainer.close()

@@ -1,0 +1,40 @@
+"""Stage ``evaluate``: mean/std return of a saved policy over fresh episodes, normalized given demos."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ailo.checkpoint import write_json
+from ailo.demos import read_demos
+from ailo.errors import AiloError
+from ailo.evaluation import Evaluator, summarize
+from ailo.policy_io import load_policy
+from ailo.tasks import get_task, parse_mismatch
+from stages.collect_expert import resolve_policy_dir
+
+
+def evaluate(policy: str | Path, task: str | None = None, mismatch: str | None = None, episodes: int = 10,
+             seed: int = 0, demos: str | Path | None = None, out: str | Path | None = None) -> dict:
+    loaded = load_policy(resolve_policy_dir(policy))
+    task = task or loaded.meta.get("task")
+    spec = get_task(task)
+    mm = parse_mismatch(mismatch if mismatch is not None else loaded.meta.get("mismatch", "none"), spec)
+    expert_mean = None
+    if demos is not None:
+        d = read_demos(demos)
+        d.check_task(spec.name)
+        expert_mean = d.expert_return_mean
+    ev = Evaluator(spec, mm, episodes, seed)
+    try:
+        if ev.vec.observation_space.shape[0] != loaded.policy.obs_dim:
+            raise AiloError(f"policy {policy} expects obs_dim {loaded.policy.obs_dim} but task {task} has "
+                            f"{ev.vec.observation_space.shape[0]}: pass the task it was trained on")
+        returns = ev.returns(loaded.policy, loaded.normalize)
+    finally:
+        ev.close()
+    result = {"policy": str(policy), "task": spec.name, "mismatch": str(mm), "seed": seed,
+              "returns": [float(r) for r in returns], **summarize(returns, expert_mean),
+              "note": "separate episodes, mean action, evaluation seeds disjoint from training"}
+    if out is not None:
+        write_json(out, result)
+    return result

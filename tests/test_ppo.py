@@ -1,0 +1,74 @@
+import numpy as np
+
+from ailo.ppo import MaxEntPPO, PPOConfig
+from ailo.rollout import VecEnv, collect
+from ailo.trainer import TrainConfig, Trainer
+from conftest import same_rows
+
+
+def _batch(ppo, n_steps=64):
+    vec = VecEnv("hopper", "none", 1, seed=0)
+    vec.reset()
+    return collect(vec, ppo.policy, ppo.normalize, n_steps, np.random.default_rng(0))
+
+
+def test_alpha_falls_when_entropy_is_above_target_and_rises_below():
+    vec = VecEnv("hopper", "none", 1, seed=0)
+    for target, direction in ((-3.0, -1), (50.0, +1)):    # initial entropy is ~4.26 nats
+        ppo = MaxEntPPO(vec.observation_space, vec.action_space,
+                        PPOConfig(n_steps=64, minibatch=32, entropy_target=target))
+        a0 = ppo.alpha
+        batch = _batch(ppo)
+        for _ in range(3):
+            ppo.update(batch, batch.env_reward, np.random.default_rng(0))
+        assert np.sign(ppo.alpha - a0) == direction
+
+
+def test_shaped_reward_subtracts_alpha_log_pi():
+    vec = VecEnv("hopper", "none", 1, seed=0)
+    ppo = MaxEntPPO(vec.observation_space, vec.action_space, PPOConfig(n_steps=64, minibatch=32, init_alpha=0.5))
+    batch = _batch(ppo)
+    shaped = ppo.shaped_reward(batch, batch.env_reward)
+    np.testing.assert_allclose(shaped, batch.env_reward - 0.5 * batch.logp, rtol=1e-6)
+
+
+def test_ppo_learns_the_grid_world_on_its_true_reward():
+    # a small alpha: in the grid the episode ends on success, so a large entropy bonus per step
+    # would pay the agent for *not* reaching the goal (MaxEnt RL's survival bias)
+    cfg = TrainConfig(task="grid", mismatch="none", algo="rl", steps=16_000, seed=0, eval_every=0,
+                      ppo=PPOConfig(n_envs=4, n_steps=128, minibatch=128, lr=1e-3, init_alpha=1e-4))
+    tr = Trainer(cfg)
+    first = tr.step()["train_return"]
+    tr.run()
+    assert first < 0.5
+    assert tr.rows[-1]["eval_return"] == 1.0           # the greedy policy reaches the goal
+
+
+def _tiny(seed=0, **kw):
+    return TrainConfig(task="hopper", mismatch="light", algo="rl", steps=4 * 256, seed=seed, eval_every=2,
+                       eval_episodes=2, final_eval_episodes=2,
+                       ppo=PPOConfig(n_envs=2, n_steps=128, minibatch=64, epochs=2), **kw)
+
+
+def test_seeded_runs_repeat_exactly_and_seeds_differ():
+    a, b, c = Trainer(_tiny()), Trainer(_tiny()), Trainer(_tiny(seed=1))
+    for t in (a, b, c):
+        t.run()
+    same_rows(a.rows, b.rows)
+    assert a.rows[-1]["policy_loss"] != c.rows[-1]["policy_loss"]
+
+
+def test_resume_after_kill_gives_identical_results(tmp_path):
+    ref = Trainer(_tiny())
+    ref.run()
+    first = Trainer(_tiny())
+    for _ in range(2):
+        first.step()
+    first.save_checkpoint(tmp_path / "ck")
+    del first                                          # "killed"
+    second = Trainer(_tiny())
+    assert second.resume(tmp_path / "ck")
+    second.run()
+    same_rows(ref.rows, second.rows)
+    for k, v in ref.ppo.policy.state_dict().items():
+        assert (second.ppo.policy.state_dict()[k] == v).all()

@@ -1,0 +1,93 @@
+import numpy as np
+import pytest
+
+from ailo.errors import AiloError
+from ailo.tasks import TASKS, describe, make_env, parse_mismatch, root_dofs
+
+
+def test_parse_defaults_and_composition():
+    assert parse_mismatch("none").is_none
+    assert str(parse_mismatch("heavy")) == "heavy:2"
+    assert str(parse_mismatch("light")) == "light:0.5"
+    assert str(parse_mismatch("drag")) == "drag:2"
+    mm = parse_mismatch("heavy:1.5+drag:3")
+    assert mm.factor("heavy") == 1.5 and mm.factor("drag") == 3 and mm.factor("light") == 1.0
+    assert parse_mismatch("heavy:2+heavy:1.5").factor("heavy") == pytest.approx(3.0)
+
+
+@pytest.mark.parametrize("bad", ["foo", "heavy:x", "heavy:-1", "heavy:0", "drag:nan", "heavy+bogus:2", "nodiag:2"])
+def test_parse_errors_name_the_fix(bad):
+    with pytest.raises(AiloError) as e:
+        parse_mismatch(bad)
+    assert ":" in str(e.value) and "\n" not in str(e.value)
+
+
+def test_mismatch_must_apply_to_task():
+    with pytest.raises(AiloError, match="does not apply"):
+        parse_mismatch("heavy", "grid")
+    with pytest.raises(AiloError, match="does not apply"):
+        parse_mismatch("nodiag", "hopper")
+    with pytest.raises(AiloError, match="unknown task"):
+        parse_mismatch("none", "cartpole")
+
+
+def _next_state(task, mismatch, seed=0):
+    env = make_env(task, mismatch)
+    env.reset(seed=seed)
+    rng = np.random.default_rng(1)
+    qpos = env.init_qpos + rng.uniform(-0.05, 0.05, env.model.nq)
+    qvel = rng.uniform(-0.5, 0.5, env.model.nv)
+    env.set_state(qpos, qvel)
+    act = np.full(env.action_space.shape, 0.7)
+    for _ in range(3):
+        obs = env.step(act)[0]
+    return obs
+
+
+@pytest.mark.parametrize("kind", ["heavy", "light", "drag"])
+def test_each_mismatch_changes_the_next_state(kind):
+    base = _next_state("hopper", "none")
+    assert not np.allclose(base, _next_state("hopper", kind), atol=1e-6)
+
+
+def test_none_changes_nothing():
+    np.testing.assert_array_equal(_next_state("hopper", "none"), _next_state("hopper", "none"))
+
+
+def test_composition_changes_more_than_either_part():
+    base = _next_state("hopper", "none")
+    d_both = np.abs(_next_state("hopper", "heavy+drag") - base).sum()
+    assert d_both > 0 and not np.allclose(_next_state("hopper", "heavy"), _next_state("hopper", "heavy+drag"))
+
+
+def test_describe_reports_the_factors():
+    d = describe("hopper", "heavy:2+light:0.5+drag:3")
+    assert d["l_mdp"]["total_mass"] == pytest.approx(2 * d["e_mdp"]["total_mass"])
+    assert d["l_mdp"]["gravity"][2] == pytest.approx(0.5 * d["e_mdp"]["gravity"][2])
+    assert d["l_mdp"]["actuated_dof_damping"] == pytest.approx([3 * v for v in d["e_mdp"]["actuated_dof_damping"]])
+    assert d["factors"] == {"heavy": 2.0, "light": 0.5, "drag": 3.0}
+
+
+def test_heavy_composes_multiplicatively():
+    d = describe("hopper", "heavy:2+heavy:1.5")
+    assert d["l_mdp"]["total_mass"] == pytest.approx(3 * d["e_mdp"]["total_mass"])
+
+
+def test_root_dofs_are_excluded_from_drag():
+    hopper = make_env("hopper")
+    mask = root_dofs(hopper.model)
+    assert mask.tolist() == [True, True, True, False, False, False]  # rootx, rootz, rooty
+    ant = make_env("ant")
+    assert root_dofs(ant.model)[:6].all() and not root_dofs(ant.model)[6:].any()  # the free joint
+
+
+def test_registry_covers_the_paper_tasks():
+    assert {"hopper", "halfcheetah", "walker", "ant", "humanoid"} <= set(TASKS)
+    assert TASKS["humanoid"].demo_transitions == 1000
+
+
+def test_grid_nodiag_blocks_diagonal_moves():
+    e, lenv = make_env("grid", "none"), make_env("grid", "nodiag")
+    for env in (e, lenv):
+        env.reset(seed=0)
+    assert e.step(4)[0].tolist() != lenv.step(4)[0].tolist()  # NE moves in the e-MDP only

@@ -60,6 +60,10 @@ class AILOParams:
     advisor_hidden: tuple = (64, 64)
     advisor_log_std_min: float = -2.5
     """Floor of the advisor's log-std, so its importance weights keep overlapping the learner's."""
+    advisor_entropy: float = 0.0
+    """Weight of the advisor's entropy on the expert states, added to Eq. 5's objective. Keeps a
+    softmax advisor from locking onto a move before the score-function gradient has seen the
+    alternatives (the paper's draft notes the objective may need this term); 0 = Eq. 5 alone."""
     advisor_actions: int = 4
     """Advisor actions sampled per expert state for f_omega's real set."""
     is_weights: str = "self-normalized"
@@ -172,10 +176,13 @@ class AILO(Algorithm):
         obs_t = torch.as_tensor(self.norm.normalize(s), dtype=torch.float32)
         act_t = torch.as_tensor(a, dtype=torch.float32)
         stats: dict = {}
+        expert_t = torch.as_tensor(self.norm.normalize(self.expert_states), dtype=torch.float32)
         for _ in range(p.advisor_updates):
             logp_adv = self.advisor.log_prob(obs_t, act_t)
             loss, stats = advisor_surrogate(logp_adv, logp_beh, log_ratio, r_red, p.is_weights, p.is_clip,
                                             p.baseline)
+            if p.advisor_entropy > 0:
+                loss = loss - p.advisor_entropy * self.advisor_entropy(expert_t)
             self.advisor_opt.zero_grad(set_to_none=True)
             loss.backward()
             self.advisor_opt.step()
@@ -184,10 +191,16 @@ class AILO(Algorithm):
                     self.advisor.log_std.clamp_(min=p.advisor_log_std_min)
         self.advisor.sync_numpy()
         out = {"red_learner": float(r_red.mean()), "red_learner_max": float(r_red.max()),
-               "state_log_ratio_mean": float(log_ratio.mean()), "advisor_loss": float(loss), **stats}
+               "state_log_ratio_mean": float(log_ratio.mean()), "advisor_loss": float(loss.detach()), **stats}
         if isinstance(self.advisor, GaussianPolicy):
             out["advisor_log_std"] = float(self.advisor.log_std.detach().mean())
         return out
+
+    def advisor_entropy(self, obs_t: torch.Tensor) -> torch.Tensor:
+        if self.discrete:
+            probs = self.advisor.probs(obs_t)
+            return -(probs * torch.log(probs.clamp_min(1e-12))).sum(-1).mean()
+        return self.advisor.entropy()
 
     def extra_policies(self) -> dict:
         return {"advisor": (self.advisor, self.norm)}

@@ -1,0 +1,145 @@
+import numpy as np
+import pytest
+import torch
+
+from ailo.algorithms.ailo import AILO, AILOParams, advisor_surrogate, importance_weights
+from ailo.algorithms.base import Context
+from ailo.demos import Demos
+from ailo.gridworld import GridWorld
+from ailo.nets import RunningNorm
+from ailo.ppo import MaxEntPPO, PPOConfig
+from ailo.red import REDConfig, pretrain_red
+from ailo.rewards import Discriminator, make_optimizer, train_classifier
+from ailo.rollout import Batch
+from ailo.trainer import TrainConfig, Trainer
+from conftest import same_rows
+
+
+def test_state_classifier_recovers_the_density_ratio_of_two_gaussians():
+    # expert N(0,1), learner N(1,1): log rho_e/rho_pi = -x + 1/2
+    rng = np.random.default_rng(0)
+    torch.manual_seed(0)
+    norm = RunningNorm(1)
+    d = Discriminator(1, 1, norm, use_state=True, hidden=(32, 32))
+    opt = make_optimizer(d, 3e-3)
+    xe = torch.as_tensor(rng.standard_normal((4000, 1)), dtype=torch.float32)
+    xl = torch.as_tensor(rng.standard_normal((4000, 1)) + 1.0, dtype=torch.float32)
+    train_classifier(d, opt, xe, xl, updates=1500, batch=256, gp_coef=0.0, rng=rng)
+    grid = np.linspace(-1.0, 2.0, 13)[:, None]
+    est = d.logits(grid)
+    np.testing.assert_allclose(est, -grid[:, 0] + 0.5, atol=0.3)
+
+
+def test_is_weighted_advisor_gradient_equals_the_on_policy_gradient_in_expectation():
+    # bandit: behaviour pi = N(0, 1), advisor pi~ = N(mu, 0.5), reward r(a) = exp(-(a - 1)^2)
+    rng = np.random.default_rng(0)
+    mu, sd = 0.3, 0.5
+
+    def grad_estimate(a, logp_beh, mode, baseline):
+        m = torch.tensor(mu, requires_grad=True)
+        a_t = torch.as_tensor(a, dtype=torch.float64)
+        logp_adv = torch.distributions.Normal(m, sd).log_prob(a_t)
+        r = torch.exp(-(a_t - 1) ** 2)
+        loss, _ = advisor_surrogate(logp_adv, torch.as_tensor(logp_beh), torch.zeros(len(a), dtype=torch.float64), r,
+                                    mode=mode, clip=1e9, baseline=baseline)
+        loss.backward()
+        return -float(m.grad)
+
+    # on-policy reference: E_{a~pi~}[r(a) d/dmu log pi~(a)], by a large Monte-Carlo sample
+    a_on = mu + sd * rng.standard_normal(2_000_000)
+    ref = float(np.mean(np.exp(-(a_on - 1) ** 2) * (a_on - mu) / sd**2))
+    est_plain = []
+    for _ in range(200):
+        a = rng.standard_normal(2000)
+        logp_beh = -0.5 * a**2 - 0.5 * np.log(2 * np.pi)
+        est_plain.append(grad_estimate(a, logp_beh, "plain", baseline=False))
+    assert np.mean(est_plain) == pytest.approx(ref, rel=0.05)
+    a = rng.standard_normal(400_000)
+    logp_beh = -0.5 * a**2 - 0.5 * np.log(2 * np.pi)
+    assert grad_estimate(a, logp_beh, "self-normalized", baseline=True) == pytest.approx(ref, rel=0.05)
+
+
+def test_importance_weights_self_normalize_and_report_ess():
+    c, ess = importance_weights(torch.zeros(10), "self-normalized", 10.0)
+    assert float(c.sum()) == pytest.approx(1.0) and ess == pytest.approx(1.0)
+    c, ess = importance_weights(torch.tensor([0.0] * 9 + [5.0]), "self-normalized", 1e9)
+    assert ess < 0.2
+    c, _ = importance_weights(torch.tensor([0.0, 10.0]), "clipped", 3.0)
+    assert float(c.max()) == pytest.approx(1.5)   # exp(10) clipped at 3, divided by n = 2
+
+
+def _grid_demos():
+    env = GridWorld()
+    cells = [np.array([i, i]) for i in range(env.size)]
+    s = np.stack([env.obs_of(c) for c in cells[:-1]])
+    s2 = np.stack([env.obs_of(c) for c in cells[1:]])
+    return Demos(s.astype(np.float32), s2.astype(np.float32), "grid", "grid", "none", 1.0, 0.0, 1, 0)
+
+
+def test_advisor_picks_the_move_closest_to_the_next_expert_state_in_the_grid_world():
+    torch.manual_seed(0)
+    demos = _grid_demos()
+    red = pretrain_red(demos, REDConfig(epochs=400, folds=5, ensemble=5))
+    env = GridWorld(allow_diagonal=False)
+    ppo = MaxEntPPO(env.observation_space, env.action_space, PPOConfig(n_steps=40, minibatch=8))
+    ctx = Context(ppo, env.observation_space, env.action_space, np.random.default_rng(0),
+                  torch.Generator().manual_seed(0), demos, red)
+    algo = AILO(ctx, AILOParams(advisor_lr=1e-3, advisor_entropy=0.05))
+    # l-MDP data of a uniform learner at every expert state: all 8 moves
+    s, a, s2 = [], [], []
+    for i in range(env.size - 1):
+        for move in range(8):
+            c = np.array([i, i])
+            s.append(env.obs_of(c))
+            a.append([move])
+            s2.append(env.obs_of(env.next_cell(c, move)))
+    n = len(s)
+    batch = Batch(np.array(s)[:, None], np.array(s2)[:, None], np.array(a, float)[:, None],
+                  np.full((n, 1), np.log(1 / 8)), np.zeros((n, 1)), np.zeros((n, 1), bool), np.zeros((n, 1), bool))
+    for _ in range(100):
+        algo.update_models(batch)
+        algo.after_policy(batch)
+    expert = demos.observations.astype(np.float64)
+    with torch.no_grad():
+        probs = algo.advisor.probs(torch.as_tensor(algo.norm.normalize(expert), dtype=torch.float32)).numpy()
+    # from (i, i) the expert went to (i+1, i+1); without diagonals E or N is one move away, all else farther
+    assert set(probs.argmax(1).tolist()) <= {0, 1}, probs.round(2)
+
+
+def _tiny_ailo(seed=0):
+    return TrainConfig(task="hopper", mismatch="heavy", algo="ailo", steps=3 * 128, seed=seed, eval_every=3,
+                       eval_episodes=1, final_eval_episodes=1, ppo=PPOConfig(n_envs=2, n_steps=64, minibatch=64, epochs=1))
+
+
+@pytest.fixture(scope="module")
+def hopper_demos_and_red():
+    rng = np.random.default_rng(0)
+    from ailo.tasks import make_env
+    env = make_env("hopper")
+    obs, _ = env.reset(seed=0)
+    s, s2 = [], []
+    for _ in range(40):
+        nxt, _, term, _, _ = env.step(rng.uniform(-0.3, 0.3, 3))
+        s.append(obs)
+        s2.append(nxt)
+        obs = env.reset()[0] if term else nxt
+    demos = Demos(np.array(s, np.float32), np.array(s2, np.float32), "hopper", "Hopper-v5", "none", 100.0, 5.0, 1, 0)
+    return demos, pretrain_red(demos, REDConfig(epochs=100, folds=2, ensemble=1))
+
+
+def test_seeded_ailo_run_repeats_exactly_and_resumes_exactly(tmp_path, hopper_demos_and_red):
+    demos, red = hopper_demos_and_red
+    a, b = Trainer(_tiny_ailo(), demos, red), Trainer(_tiny_ailo(), demos, red)
+    a.run()
+    b.step()
+    b.save_checkpoint(tmp_path / "ck")
+    c = Trainer(_tiny_ailo(), demos, red)
+    c.resume(tmp_path / "ck")
+    c.run()
+    d = Trainer(_tiny_ailo(), demos, red)
+    d.run()
+    same_rows(a.rows, d.rows)
+    same_rows(a.rows, c.rows)
+    row = a.rows[-1]
+    for key in ("red_learner", "is_ess", "f_acc_advisor", "d_state_acc_expert", "advisor_normalized", "eval_normalized"):
+        assert key in row and np.isfinite(row[key]), key

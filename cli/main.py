@@ -143,12 +143,13 @@ def pretrain_red(demos: Path = typer.Option(..., help="Expert demonstrations (.h
                  epochs: int = typer.Option(3000, min=1, help="Full-batch Adam steps."),
                  lr: float = typer.Option(1e-3, min=0.0), out_dim: int = typer.Option(64, min=1, help="K."),
                  folds: int = typer.Option(5, min=2, help="Folds of the held-out lambda calibration."),
+                 ensemble: int = typer.Option(5, min=1, help="(random target, predictor) pairs averaged."),
                  seed: int = typer.Option(0), threads: int = typer.Option(1)):
     """Pretrain RED on the expert (s, s') pairs and calibrate lambda from held-out pairs."""
     from stages.pretrain_red import pretrain_red as stage
 
     _torch_threads(threads)
-    result = stage(demos, out, epochs=epochs, lr=lr, out_dim=out_dim, folds=folds, seed=seed)
+    result = stage(demos, out, epochs=epochs, lr=lr, out_dim=out_dim, folds=folds, ensemble=ensemble, seed=seed)
     _print_noise_table(result["noise_table"])
     _print_json(result)
 
@@ -218,10 +219,8 @@ def main() -> None:
     except typer.Abort:
         typer.echo("aborted", err=True)
         sys.exit(130)
-    except Exception as e:  # click usage errors
-        import click
-
-        if isinstance(e, click.ClickException):
+    except Exception as e:  # usage errors of typer's (vendored) click: bad option, bad value
+        if hasattr(e, "format_message") and hasattr(e, "exit_code"):
             typer.echo(f"error: {e.format_message()}", err=True)
             sys.exit(2)
         raise

@@ -10,9 +10,9 @@ from ailo.red import REDConfig, load_red, noise_table, pretrain_red as fit_red, 
 
 
 def pretrain_red(demos: str | Path, out: str | Path, epochs: int = 3000, lr: float = 1e-3, out_dim: int = 64,
-                 folds: int = 5, seed: int = 0) -> dict:
+                 folds: int = 5, ensemble: int = 5, seed: int = 0) -> dict:
     d = read_demos(demos)
-    red = fit_red(d, REDConfig(epochs=epochs, lr=lr, out_dim=out_dim, folds=folds, seed=seed))
+    red = fit_red(d, REDConfig(epochs=epochs, lr=lr, out_dim=out_dim, folds=folds, ensemble=ensemble, seed=seed))
     table = noise_table(red, d, seed=seed)
     summary = {"demos": str(demos), "task": d.task, "transitions": len(d), **{k: v for k, v in red.calibration.items()
                                                                               if k != "loss_curve"},

@@ -1,0 +1,89 @@
+"""The command line end to end on tiny budgets, and its error contract (one line, exit 2)."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def ailo(*args, cwd, ok=True):
+    env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": "1"}
+    p = subprocess.run([sys.executable, "-m", "cli.main", *map(str, args)], cwd=cwd, env={**env, "PYTHONPATH": str(ROOT)},
+                       capture_output=True, text=True, timeout=600)
+    if ok:
+        assert p.returncode == 0, p.stderr[-2000:]
+    return p
+
+
+@pytest.fixture(scope="module")
+def pipeline(tmp_path_factory):
+    d = tmp_path_factory.mktemp("pipe")
+    tiny = ["--n-envs", "2", "--n-steps", "128", "--minibatch", "64", "--epochs", "1", "--no-progress"]
+    ailo("train-expert", "--task", "hopper", "--out", d / "expert", "--steps", "512", "--eval-every", "2",
+         "--eval-episodes", "2", *tiny, cwd=d)
+    ailo("collect-expert", "--expert", d / "expert", "--out", d / "demos.h5", "--rollouts", "3", "--transitions", "20",
+         cwd=d)
+    ailo("pretrain-red", "--demos", d / "demos.h5", "--out", d / "red", "--epochs", "50", "--folds", "2",
+         "--ensemble", "1", cwd=d)
+    return d, tiny
+
+
+def test_pipeline_end_to_end(pipeline):
+    d, tiny = pipeline
+    for f in ("policy/policy.json", "policy/policy.safetensors", "best_policy/policy.json", "metrics.json",
+              "curve.csv", "config.json", "checkpoint/trainer.json"):
+        assert (d / "expert" / f).exists(), f
+    assert not (d / "MUJOCO_LOG.TXT").exists()
+    ev = json.loads(ailo("evaluate", "--policy", d / "expert", "--mismatch", "heavy", "--episodes", "2",
+                         "--demos", d / "demos.h5", cwd=d).stdout)
+    assert ev["mismatch"] == "heavy:2" and ev["episodes"] == 2 and "normalized_return" in ev
+    chk = ailo("red-check", "--red", d / "red", "--demos", d / "demos.h5", cwd=d)
+    assert len(json.loads(chk.stdout)["noise_table"]) == 5
+    out = json.loads(ailo("train", "--algo", "ailo", "--task", "hopper", "--mismatch", "drag", "--demos", d / "demos.h5",
+                          "--red", d / "red", "--out", d / "ailo", "--steps", "256", "--eval-every", "0",
+                          "--final-eval-episodes", "2", *tiny, cwd=d).stdout)
+    assert out["algo"] == "ailo" and "final_advisor_normalized" in out and "final_eval_normalized" in out
+    assert (d / "ailo" / "advisor" / "policy.json").exists()
+
+
+@pytest.mark.parametrize("args, message", [
+    (["describe", "--task", "pong"], "unknown task 'pong'"),
+    (["describe", "--task", "hopper", "--mismatch", "wobbly"], "unknown mismatch 'wobbly'"),
+    (["train", "--algo", "dagger", "--task", "hopper", "--mismatch", "heavy", "--out", "x"], "unknown algorithm"),
+    (["train", "--algo", "ailo", "--task", "hopper", "--mismatch", "heavy", "--out", "x"], "pass --demos"),
+    (["train", "--algo", "rl", "--task", "hopper", "--mismatch", "heavy", "--out", "x", "--param", "foo=1"],
+     "unknown parameter 'foo'"),
+    (["collect-expert", "--expert", "missing_dir", "--out", "d.h5"], "does not exist"),
+    (["evaluate", "--policy", "missing_dir"], "does not exist"),
+    (["pretrain-red", "--demos", "missing.h5", "--out", "r"], "does not exist"),
+    (["red-check", "--red", "missing", "--demos", "missing.h5"], "does not exist"),
+    (["train", "--algo", "rl", "--task", "hopper", "--mismatch", "heavy", "--out", "x", "--ppo", "lr"], "KEY=VALUE"),
+    (["train", "--algo", "rl", "--task", "hopper", "--mismatch", "heavy", "--out", "x", "--steps", "-5"], "steps"),
+])
+def test_bad_input_is_one_line_exit_2_and_no_traceback(tmp_path, args, message):
+    p = ailo(*args, cwd=tmp_path, ok=False)
+    assert p.returncode == 2, (p.returncode, p.stderr)
+    assert message in p.stderr, p.stderr
+    assert "Traceback" not in p.stderr
+    assert not (tmp_path / "x").exists() and not (tmp_path / "r").exists() and not (tmp_path / "d.h5").exists()
+
+
+def test_corrupt_inputs_exit_2(tmp_path, pipeline):
+    d, tiny = pipeline
+    (tmp_path / "bad.h5").write_bytes(b"garbage")
+    p = ailo("train", "--algo", "gaifo", "--task", "hopper", "--mismatch", "heavy", "--demos", tmp_path / "bad.h5",
+             "--out", tmp_path / "run", cwd=tmp_path, ok=False)
+    assert p.returncode == 2 and "not a readable HDF5" in p.stderr and not (tmp_path / "run").exists()
+    p = ailo("train", "--algo", "ailo", "--task", "walker", "--mismatch", "heavy", "--demos", d / "demos.h5",
+             "--red", d / "red", "--out", tmp_path / "run", cwd=tmp_path, ok=False)
+    assert p.returncode == 2 and "recorded on task 'hopper'" in p.stderr
+    p = ailo("evaluate", "--policy", d / "red", cwd=tmp_path, ok=False)   # a RED folder is not a policy
+    assert p.returncode == 2 and "policy" in p.stderr and "Traceback" not in p.stderr
+    p = ailo("train", "--algo", "rl", "--task", "hopper", "--mismatch", "light", "--out", d / "expert", "--resume",
+             "--steps", "512", *tiny, cwd=tmp_path, ok=False)
+    assert p.returncode == 2 and "checkpoint was written by a run with" in p.stderr

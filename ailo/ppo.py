@@ -14,7 +14,8 @@ Choices written down here (SPEC leaves them open):
   untouched for importance weights.
 * ``normalize_reward`` divides the source reward by the running std of the discounted return
   (Engstrom et al. 2020's reward scaling); on for expert training, off for learned rewards.
-* Advantages are normalized per minibatch; the gradient norm is clipped at ``max_grad_norm``.
+* Advantages are normalized once per rollout (not per minibatch); the gradient norm is clipped at
+  ``max_grad_norm``. Loss diagnostics (approx KL, clip fraction) are those of the last epoch.
 * The entropy of the Gaussian policy is analytic (state-independent log-std); the alpha loss uses it.
 """
 
@@ -148,32 +149,33 @@ class MaxEntPPO:
                 g["lr"] = cfg.lr * max(frac, 0.0)
 
         n = T * N
-        stats = {"policy_loss": 0.0, "value_loss": 0.0, "approx_kl": 0.0, "clip_frac": 0.0}
+        adv_t = (adv_t - adv_t.mean()) / (adv_t.std() + 1e-8)
+        clip_lo, clip_hi = 1.0 - cfg.clip, 1.0 + cfg.clip
+        sums = torch.zeros(4)
         steps = 0
-        for _ in range(cfg.epochs):
-            perm = rng.permutation(n)
+        for epoch in range(cfg.epochs):
+            perm = torch.as_tensor(rng.permutation(n))
+            last_epoch = epoch == cfg.epochs - 1
             for start in range(0, n - cfg.minibatch + 1, cfg.minibatch):
-                idx = torch.as_tensor(perm[start:start + cfg.minibatch])
-                logp = self.policy.log_prob(obs[idx], act[idx])
-                log_ratio = logp - logp_old[idx]
+                idx = perm[start:start + cfg.minibatch]
+                o = obs[idx]
+                log_ratio = self.policy.log_prob(o, act[idx]) - logp_old[idx]
                 ratio = log_ratio.exp()
                 a = adv_t[idx]
-                a = (a - a.mean()) / (a.std() + 1e-8)
-                pg_loss = -torch.min(ratio * a, ratio.clamp(1 - cfg.clip, 1 + cfg.clip) * a).mean()
-                v_loss = (self.value(obs[idx]) - ret_t[idx]).pow(2).mean()
+                pg_loss = -torch.min(ratio * a, ratio.clamp(clip_lo, clip_hi) * a).mean()
+                v_loss = (self.value(o) - ret_t[idx]).pow(2).mean()
                 loss = pg_loss + cfg.vf_coef * v_loss
                 self.opt.zero_grad(set_to_none=True)
                 loss.backward()
                 nn.utils.clip_grad_norm_(self.params, cfg.max_grad_norm, foreach=True)
                 self.opt.step()
-                with torch.no_grad():
-                    stats["policy_loss"] += float(pg_loss)
-                    stats["value_loss"] += float(v_loss)
-                    stats["approx_kl"] += float(((ratio - 1) - log_ratio).mean())
-                    stats["clip_frac"] += float(((ratio - 1).abs() > cfg.clip).float().mean())
-                steps += 1
-        for k in stats:
-            stats[k] /= max(steps, 1)
+                if last_epoch:  # diagnostics of the final pass only: they cost ops on the hot path
+                    with torch.no_grad():
+                        sums += torch.stack([pg_loss, v_loss, ((ratio - 1) - log_ratio).mean(),
+                                             ((ratio - 1).abs() > cfg.clip).float().mean()])
+                    steps += 1
+        sums = (sums / max(steps, 1)).tolist()
+        stats = {"policy_loss": sums[0], "value_loss": sums[1], "approx_kl": sums[2], "clip_frac": sums[3]}
 
         # entropy coefficient: J(alpha) = alpha * (H - H_target), in log space
         with torch.no_grad():

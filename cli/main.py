@@ -209,6 +209,19 @@ def train(algo: str = typer.Option(..., help="ailo, gaifo, vail, bco, i2l or rl.
                       show_progress=progress))
 
 
+@app.command()
+@user_errors
+def report(runs: List[Path] = typer.Argument(..., help="Run folders written by `ailo train`."),
+           out: Path = typer.Option(..., help="Output folder (report.md, table.csv, curves_*.png)."),
+           title: str = typer.Option("ailo report")):
+    """Table of final normalized returns and learning curves from training runs."""
+    from stages.report import report as stage
+
+    summary = stage(runs, out, title=title)
+    typer.echo((Path(out) / "report.md").read_text())
+    del summary
+
+
 def main() -> None:
     try:
         rc = app(standalone_mode=False)

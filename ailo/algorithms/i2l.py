@@ -1,0 +1,244 @@
+"""I2L: Indirect Imitation Learning (Gangwani & Peng; ICLR 2020, "State-only imitation with
+transition dynamics mismatch").
+
+Rather than match the expert's states directly (impossible under a dynamics mismatch), the learner
+imitates an *intermediate* distribution: a priority buffer ``B`` of its own l-MDP trajectories,
+those whose states are closest to the expert's in a Wasserstein sense. Since ``B`` holds learner
+trajectories, it has actions, and the imitation of ``B`` is ordinary GAIL on ``(s, a)``.
+Per iteration, on the shared loop:
+
+1. roll out ``pi`` in the l-MDP (the trainer); :func:`split_trajectories` cuts the batch into
+   trajectories at every done flag *and* at the batch boundary (an episode still running when the
+   rollout ends is a trajectory of its own, and its continuation in the next batch another);
+2. :meth:`I2L.update_models`, buffer update: every trajectory in ``B`` is re-scored with the current
+   critic and every new one scored, ::
+
+       (I1)  score(tau) = 1/|tau| sum_{s in tau} W(s)        (s_0 ... s_T: every state tau visited)
+
+   and ``B`` keeps the ``buffer_trajectories`` best (ties: the older first), fewer if their total
+   length would pass ``buffer_capacity`` transitions (the best one is always kept);
+3. the Wasserstein critic (WGAN-GP; Gulrajani et al. 2017), ``critic_updates`` Adam steps of ::
+
+       (I2)  min_W  E_{s~B}[W(s)] - E_{s~rho_e}[W(s)] + critic_gp * E_{s^}[(||grad W(s^)|| - 1)^2]
+
+   with ``s^`` uniform on segments between expert and buffer states (the mixing weights drawn from
+   the run's torch generator), so ``E_e[W] - E_B[W]`` estimates ``W_1(rho_e, rho_B)`` on states;
+4. the discriminator ``D(s, a)`` (the shared :class:`ailo.rewards.Discriminator`, one-hot actions for
+   discrete spaces): ``disc_updates`` steps of the logistic loss with the R1 penalty, buffer pairs
+   labelled 1 (real) and the batch's pairs labelled 0 ::
+
+       (I3)  max_D  E_{(s,a)~B}[log D(s, a)] + E_{(s,a)~pi}[log(1 - D(s, a))]
+
+5. :meth:`I2L.reward`: ``r_t = reward_form(logit D(s_t, a_t))`` and the shared MaxEnt PPO.
+
+The critic and the discriminator see states through the demonstrations' fixed normalizer.
+``D(s, a)`` (not ``D(s, s')``) follows the I2L paper: ``B``'s actions are real l-MDP actions. The
+buffer is part of :meth:`I2L.state_dict`, so a resumed run continues with the same buffer.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from ailo.algorithms.adversarial import DiscParams, action_inputs, batch_reward
+from ailo.algorithms.base import Algorithm, Context
+from ailo.errors import AiloError
+from ailo.rewards import Discriminator, make_optimizer, train_classifier
+from ailo.rollout import Batch
+
+KEYS = ("obs", "act", "next_obs")
+
+
+@dataclass
+class I2LParams(DiscParams):
+    """Hyperparameters of I2L: the shared discriminator family, the critic and the priority buffer."""
+
+    critic_lr: float = 1e-4
+    """Adam learning rate of the Wasserstein critic W(s)."""
+    critic_updates: int = 5
+    """Critic gradient steps per iteration (I2)."""
+    critic_batch: int = 128
+    """States of each side (expert, buffer) per critic minibatch, drawn with replacement."""
+    critic_hidden: tuple = (128, 128, 128)
+    """Hidden layers of the critic MLP (tanh)."""
+    critic_gp: float = 10.0
+    """Weight of the critic's WGAN-GP gradient penalty (I2)."""
+    buffer_trajectories: int = 5
+    """k: the priority buffer keeps the k best-scored learner trajectories."""
+    buffer_capacity: int = 10_000
+    """Most transitions the buffer holds: lower-ranked trajectories are left out past it."""
+
+
+def split_trajectories(batch: Batch) -> list[dict]:
+    """The batch's trajectories, env by env in time order; each ``{obs, act, next_obs}`` of one episode.
+
+    Cut after every step whose ``done`` flag is set and at the end of the batch.
+    """
+    out = []
+    done = batch.done
+    for n in range(batch.n_envs):
+        ends = list(np.flatnonzero(done[:, n]) + 1)
+        if not ends or ends[-1] != batch.n_steps:
+            ends.append(batch.n_steps)
+        start = 0
+        for end in ends:
+            out.append({k: np.array(getattr(batch, k)[start:end, n], dtype=np.float64) for k in KEYS})
+            start = end
+    return out
+
+
+def trajectory_states(traj: dict) -> np.ndarray:
+    """``s_0 ... s_T``: the trajectory's observations and its last successor."""
+    return np.concatenate([traj["obs"], traj["next_obs"][-1:]])
+
+
+class PriorityBuffer:
+    """The top-``k`` trajectories by score, at most ``capacity`` transitions in all (see (I1))."""
+
+    def __init__(self, k: int, capacity: int):
+        self.k, self.capacity = int(k), int(capacity)
+        self.trajs: list[dict] = []
+        self.scores = np.zeros(0)
+        self.ids = np.zeros(0, dtype=np.int64)
+        """Insertion order of each kept trajectory (breaks ties in favour of the older)."""
+        self.next_id = 0
+
+    def __len__(self) -> int:
+        return len(self.trajs)
+
+    @property
+    def transitions(self) -> int:
+        return sum(len(t["obs"]) for t in self.trajs)
+
+    def update(self, new: list[dict], score_fn) -> np.ndarray:
+        """Re-score the kept trajectories and the ``new`` ones with ``score_fn(list_of_trajs) -> scores``
+        and keep the best; returns the new trajectories' scores."""
+        pool = self.trajs + list(new)
+        ids = np.concatenate([self.ids, self.next_id + np.arange(len(new), dtype=np.int64)])
+        self.next_id += len(new)
+        if not pool:
+            return np.zeros(0)
+        scores = np.asarray(score_fn(pool), dtype=np.float64)
+        order = np.lexsort((ids, -scores))           # best score first; ties: older first
+        keep, total = [], 0
+        for i in order[: self.k]:
+            n = len(pool[i]["obs"])
+            if keep and total + n > self.capacity:
+                break
+            keep.append(int(i))
+            total += n
+        self.trajs = [pool[i] for i in keep]
+        self.scores = scores[keep]
+        self.ids = ids[keep]
+        return scores[len(pool) - len(new):]
+
+    def flat(self, key: str) -> np.ndarray:
+        return np.concatenate([t[key] for t in self.trajs])
+
+    def states(self) -> np.ndarray:
+        return np.concatenate([trajectory_states(t) for t in self.trajs])
+
+    def state_dict(self) -> dict:
+        lengths = np.array([len(t["obs"]) for t in self.trajs], dtype=np.int64)
+        state = {"lengths": lengths, "scores": self.scores.copy(), "ids": self.ids.copy(), "next_id": self.next_id}
+        for key in KEYS:
+            state[key] = self.flat(key) if self.trajs else np.zeros((0, 0))
+        return state
+
+    def load_state_dict(self, state: dict) -> None:
+        lengths = np.asarray(state["lengths"], dtype=np.int64)
+        cuts = np.cumsum(lengths)[:-1]
+        arrays = {k: np.split(np.array(state[k], dtype=np.float64), cuts) for k in KEYS} if len(lengths) else {}
+        self.trajs = [{k: arrays[k][i] for k in KEYS} for i in range(len(lengths))]
+        self.scores = np.array(state["scores"], dtype=np.float64)
+        self.ids = np.array(state["ids"], dtype=np.int64)
+        self.next_id = int(state["next_id"])
+
+
+class I2L(Algorithm):
+    name = "i2l"
+    Params = I2LParams
+
+    def __init__(self, ctx: Context, params: I2LParams):
+        super().__init__(ctx, params)
+        params.check()
+        for name in ("critic_updates", "critic_batch", "buffer_trajectories", "buffer_capacity"):
+            if getattr(params, name) < 1:
+                raise AiloError(f"{name.replace('_', '-')} must be at least 1, not {getattr(params, name)}")
+        demos = ctx.demos
+        self.norm = demos.state_normalizer()
+        obs_dim = ctx.obs_space.shape[0]
+        act_dim, n_actions = action_inputs(ctx.act_space)
+        self.critic = Discriminator(obs_dim, act_dim, self.norm, use_state=True, hidden=params.critic_hidden)
+        self.critic_opt = make_optimizer(self.critic, params.critic_lr)
+        self.d = Discriminator(obs_dim, act_dim, self.norm, use_state=True, use_action=True,
+                               hidden=params.disc_hidden, n_actions=n_actions)
+        self.d_opt = make_optimizer(self.d, params.disc_lr)
+        self.buffer = PriorityBuffer(params.buffer_trajectories, params.buffer_capacity)
+        self.x_expert = self.critic.features(np.concatenate([demos.observations, demos.next_observations]))
+
+    # -- (I1) -----------------------------------------------------------------------------------
+    def score(self, trajs: list[dict]) -> np.ndarray:
+        """Mean critic value over each trajectory's states, one critic pass over all of them."""
+        states = [trajectory_states(t) for t in trajs]
+        w = self.critic.logits(np.concatenate(states))
+        starts = np.cumsum([0] + [len(s) for s in states[:-1]])
+        return np.add.reduceat(w, starts) / np.array([len(s) for s in states])
+
+    # -- (I2) -----------------------------------------------------------------------------------
+    def train_critic(self, x_expert: torch.Tensor, x_buffer: torch.Tensor) -> dict:
+        p, rng, gen = self.p, self.ctx.rng, self.ctx.torch_gen
+        totals = np.zeros(3)
+        for _ in range(p.critic_updates):
+            xe = x_expert[torch.as_tensor(rng.integers(0, len(x_expert), p.critic_batch))]
+            xb = x_buffer[torch.as_tensor(rng.integers(0, len(x_buffer), p.critic_batch))]
+            w_e, w_b = self.critic(xe), self.critic(xb)
+            mix = torch.rand((p.critic_batch, 1), generator=gen)
+            x_hat = (mix * xe + (1 - mix) * xb).requires_grad_(True)
+            (grad,) = torch.autograd.grad(self.critic(x_hat).sum(), x_hat, create_graph=True)
+            gp = (grad.norm(dim=-1) - 1).pow(2).mean()
+            loss = w_b.mean() - w_e.mean() + p.critic_gp * gp
+            self.critic_opt.zero_grad(set_to_none=True)
+            loss.backward()
+            self.critic_opt.step()
+            totals += [float(loss.detach()), float((w_e.mean() - w_b.mean()).detach()), float(gp.detach())]
+        totals /= p.critic_updates
+        return {"critic_loss": totals[0], "critic_wasserstein": totals[1], "critic_grad_penalty": totals[2]}
+
+    def update_models(self, batch: Batch) -> dict:
+        p = self.p
+        new_scores = self.buffer.update(split_trajectories(batch), self.score)
+        out = self.train_critic(self.x_expert, self.critic.features(self.buffer.states()))
+        x_buffer = self.d.features(self.buffer.flat("obs"), self.buffer.flat("act"))
+        x_learner = self.d.features(batch.flat("obs"), batch.flat("act"))
+        st = train_classifier(self.d, self.d_opt, x_buffer, x_learner, p.disc_updates, p.disc_batch, p.gp_coef,
+                              self.ctx.rng)
+        out.update({"disc_loss": st.loss, "disc_acc_buffer": st.acc_real, "disc_acc_learner": st.acc_fake,
+                    "disc_grad_penalty": st.grad_penalty, "buffer_trajectories": len(self.buffer),
+                    "buffer_transitions": self.buffer.transitions,
+                    "buffer_score_mean": float(self.buffer.scores.mean()),
+                    "buffer_score_min": float(self.buffer.scores.min()),
+                    "batch_score_mean": float(new_scores.mean())})
+        return out
+
+    # -- step 5 ---------------------------------------------------------------------------------
+    def reward(self, batch: Batch) -> np.ndarray:
+        return batch_reward(self.d.logits(batch.flat("obs"), batch.flat("act")), self.p.reward_form, batch)
+
+    # -- state ----------------------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        return {"critic": self.critic.state_dict(), "critic_opt": self.critic_opt.state_dict(),
+                "d": self.d.state_dict(), "d_opt": self.d_opt.state_dict(), "buffer": self.buffer.state_dict()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.critic.load_state_dict(state["critic"])
+        self.critic_opt.load_state_dict(state["critic_opt"])
+        self.d.load_state_dict(state["d"])
+        self.d_opt.load_state_dict(state["d_opt"])
+        self.buffer.load_state_dict(state["buffer"])
+
+
+__all__ = ["I2L", "I2LParams", "PriorityBuffer", "split_trajectories", "trajectory_states"]

@@ -1,0 +1,32 @@
+# Default parameters of the DVC pipeline: a small built-in run (minutes on 2 cores).
+# The benchmarks under bench/ use larger budgets; see results/.
+seed: 0
+task: hopper
+
+expert:
+  steps: 150000          # env steps of MaxEnt PPO on the true reward (the benchmark expert used 900k)
+  n_envs: 4
+  n_steps: 512
+  minibatch: 64
+  epochs: 10
+  lr: 0.0003
+  eval_every: 10
+
+collect:
+  transitions: 50        # paper A.2: 50 expert transitions (1000 for Humanoid)
+  rollouts: 10
+
+red:
+  epochs: 3000
+  ensemble: 5
+
+train:
+  algos: [ailo]
+  mismatches: [heavy]
+  steps: 50000
+  n_envs: 4
+  n_steps: 512
+  minibatch: 64
+  epochs: 10
+  lr: 0.0003
+  eval_every: 5

@@ -40,6 +40,8 @@ class PPOConfig:
     """Environments stepped in lock-step."""
     n_steps: int = 2048
     """Rollout length per env per iteration."""
+    env_workers: int = 1
+    """Processes stepping the envs (1: all in this process). Results do not depend on it."""
     minibatch: int = 64
     """Minibatch size of the PPO update."""
     epochs: int = 5

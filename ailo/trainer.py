@@ -12,7 +12,7 @@ import csv
 import io
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Callable
 
@@ -25,7 +25,7 @@ from ailo.demos import Demos
 from ailo.errors import AiloError
 from ailo.evaluation import Evaluator
 from ailo.ppo import MaxEntPPO, PPOConfig
-from ailo.rollout import VecEnv, collect
+from ailo.rollout import collect, make_vec_env
 from ailo.tasks import get_task, parse_mismatch
 
 
@@ -91,7 +91,7 @@ class Trainer:
         torch.manual_seed(cfg.seed)
         self.rng = np.random.default_rng(cfg.seed)
         self.torch_gen = torch.Generator().manual_seed(cfg.seed)
-        self.vec = VecEnv(self.spec, self.mismatch, cfg.ppo.n_envs, cfg.seed)
+        self.vec = make_vec_env(self.spec, self.mismatch, cfg.ppo.n_envs, cfg.seed, cfg.ppo.env_workers)
         if demos is not None:
             demos.check_task(self.spec.name, self.vec.observation_space.shape[0])
         self.demos = demos
@@ -239,7 +239,7 @@ class Trainer:
             if getattr(saved, key) != getattr(self.cfg, key):
                 raise AiloError(f"checkpoint was written by a run with {key}={getattr(saved, key)!r}, not "
                                 f"{getattr(self.cfg, key)!r}: pass the same options or a fresh --out folder")
-        if saved.ppo != self.cfg.ppo:
+        if replace(saved.ppo, env_workers=1) != replace(self.cfg.ppo, env_workers=1):
             raise AiloError("checkpoint was written with different PPO settings: pass the same options or a "
                             "fresh --out folder")
         try:

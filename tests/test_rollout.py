@@ -84,3 +84,28 @@ def test_vec_env_state_round_trip_is_exact():
     b.load_state_dict(state)
     for r in ref:
         np.testing.assert_array_equal(b.step(act)[0], r)
+
+
+def test_parallel_vec_env_gives_the_same_rollout_and_state():
+    from ailo.rollout import make_vec_env
+
+    pol = GaussianPolicy(11, 3, log_std_init=0.5)
+    norm = RunningNorm(11).normalize
+    one = make_vec_env("hopper", "drag", 4, seed=5, workers=1)
+    two = make_vec_env("hopper", "drag", 4, seed=5, workers=2)
+    try:
+        one.reset()
+        two.reset()
+        a = collect(one, pol, norm, 150, np.random.default_rng(0))
+        b = collect(two, pol, norm, 150, np.random.default_rng(0))
+        for name in ("obs", "next_obs", "act", "env_reward", "terminated", "truncated"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+        assert a.episodes == b.episodes
+        state = two.state_dict()
+        one.load_state_dict(state)                     # checkpoints are interchangeable
+        c = collect(one, pol, norm, 20, np.random.default_rng(1))
+        d = collect(two, pol, norm, 20, np.random.default_rng(1))
+        np.testing.assert_array_equal(c.next_obs, d.next_obs)
+    finally:
+        one.close()
+        two.close()

@@ -1,0 +1,97 @@
+"""The imitation benchmark: algorithms x mismatches x seeds on one task, then one report.
+
+Every run is ``stages.train.train`` with the same MaxEnt PPO settings, the same expert
+demonstrations and (for AILO) the same pretrained RED, so runs differ only in the algorithm.
+Runs go to a process pool (``--workers``, one core each) or, with ``--backend ray``, to Ray tasks
+(a local cluster, or ``--address`` for a real one). A run whose ``metrics.json`` exists is skipped,
+so a killed benchmark continues where it stopped (and a run killed mid-way resumes from its
+checkpoint).
+
+    python bench/benchmark.py --algos ailo --mismatches heavy drag light --steps 1000000 \\
+        --demos runs/demos_hopper.h5 --red runs/red_hopper --runs runs/bench --report results/hopper
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+#: PPO settings of every benchmark run (the expert's learning rate and epochs, 4 envs).
+PPO = {"n_envs": 4, "n_steps": 512, "minibatch": 64, "epochs": 10, "lr": 3e-4}
+#: Per-algorithm settings used in the benchmark (everything else: the Params defaults).
+PARAMS = {"ailo": {"advisor-lr": 1e-3}}
+
+
+def run_one(job: dict) -> dict:
+    import torch
+
+    torch.set_num_threads(1)
+    from stages.train import train
+
+    out = Path(job["out"])
+    if (out / "metrics.json").exists():
+        return json.loads((out / "metrics.json").read_text())
+    t = time.time()
+    m = train(job["algo"], job["task"], job["mismatch"], out, demos=job["demos"], red=job["red"], steps=job["steps"],
+              seed=job["seed"], ppo=PPO, params=PARAMS.get(job["algo"], {}), eval_every=job["eval_every"],
+              resume=True, show_progress=False)
+    m["bench_wall_s"] = time.time() - t
+    return m
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--task", default="hopper")
+    ap.add_argument("--algos", nargs="+", default=["ailo", "gaifo", "vail", "bco", "i2l", "rl"])
+    ap.add_argument("--mismatches", nargs="+", default=["heavy", "drag", "light"])
+    ap.add_argument("--seeds", nargs="+", type=int, default=[0])
+    ap.add_argument("--steps", type=int, default=1_000_000)
+    ap.add_argument("--eval-every", type=int, default=20)
+    ap.add_argument("--demos", required=True)
+    ap.add_argument("--red", required=True)
+    ap.add_argument("--runs", type=Path, default=Path("runs/bench"))
+    ap.add_argument("--report", type=Path, default=None, help="write the report (table, curves) here")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--backend", choices=["process", "ray"], default="process")
+    ap.add_argument("--address", default=None, help="Ray cluster address (default: a local cluster)")
+    args = ap.parse_args()
+
+    jobs = [{"algo": a, "task": args.task, "mismatch": mm, "seed": s, "steps": args.steps,
+             "eval_every": args.eval_every, "demos": args.demos, "red": args.red,
+             "out": str(args.runs / f"{a}-{mm}-s{s}")}
+            for mm in args.mismatches for a in args.algos for s in args.seeds]
+    results = []
+    if args.backend == "ray":
+        import ray
+
+        ray.init(address=args.address, num_cpus=None if args.address else args.workers, include_dashboard=False)
+        remote = ray.remote(num_cpus=1)(run_one)
+        results = ray.get([remote.remote(j) for j in jobs])
+    else:
+        with ProcessPoolExecutor(max_workers=args.workers) as pool:
+            futures = {pool.submit(run_one, j): j for j in jobs}
+            for f in as_completed(futures):
+                j = futures[f]
+                m = f.result()
+                print(f"{j['algo']:6s} {j['mismatch']:6s} seed {j['seed']}: eval normalized "
+                      f"{m.get('final_eval_normalized', float('nan')):.3f}", flush=True)
+                results.append(m)
+    if args.report is not None:
+        from stages.report import report
+
+        report([j["out"] for j in jobs], args.report, title=f"{args.task}: {', '.join(args.algos)}")
+        cmd = " ".join(["python", "bench/benchmark.py", *sys.argv[1:]])
+        (args.report / "COMMAND.md").write_text(f"```\n{cmd}\n```\n\nPPO: {json.dumps(PPO)}\n\n"
+                                                f"Algorithm settings: {json.dumps(PARAMS)}\n")
+
+
+if __name__ == "__main__":
+    main()

@@ -143,3 +143,30 @@ def test_seeded_ailo_run_repeats_exactly_and_resumes_exactly(tmp_path, hopper_de
     row = a.rows[-1]
     for key in ("red_learner", "is_ess", "f_acc_advisor", "d_state_acc_expert", "advisor_normalized", "eval_normalized"):
         assert key in row and np.isfinite(row[key]), key
+
+
+def test_learner_visits_the_expert_states_in_the_grid_world(tmp_path):
+    """Joint AILO in the l-MDP without diagonal moves: the learner walks the expert's diagonal."""
+    demos = _grid_demos()
+    red = pretrain_red(demos, REDConfig(epochs=400, folds=5, ensemble=5))
+    cfg = TrainConfig(task="grid", mismatch="nodiag", algo="ailo", steps=60_000, seed=0, eval_every=0,
+                      ppo=PPOConfig(n_envs=4, n_steps=128, minibatch=128, lr=1e-3, init_alpha=1e-4),
+                      algo_params={"disc-lr": 1e-3, "advisor-lr": 1e-3, "advisor-entropy": 0.05, "gp-coef": 1.0,
+                                   "reward-form": "airl"})
+    tr = Trainer(cfg, demos, red)
+    tr.run()
+    env = GridWorld(allow_diagonal=False)
+    rng = np.random.default_rng(1)
+    visited, successes = set(), 0
+    for _ in range(50):
+        obs, _ = env.reset()
+        for _ in range(env.max_episode_steps):
+            a, _ = tr.ppo.policy.act_np(tr.ppo.normalize(obs[None]), rng)
+            obs, r, term, _, _ = env.step(int(a[0]))
+            visited.add(tuple(int(v) for v in env.pos))
+            if term:
+                successes += 1
+                break
+    expert_cells = {(i, i) for i in range(1, env.size)}
+    assert expert_cells <= visited                   # every expert state, the goal included
+    assert successes >= 10                           # a uniform policy without diagonals: ~0 of 50

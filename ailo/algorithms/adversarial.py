@@ -5,6 +5,7 @@
 * :func:`action_inputs`: how a ``(s, a)`` discriminator sees this task's actions (one-hot for the
   grid world's discrete actions, the raw vector otherwise).
 * :func:`batch_reward`: a discriminator's logits on a batch turned into the learner's ``(T, N)`` reward.
+* :func:`disc_metrics`: the metric columns of one :func:`ailo.rewards.train_classifier` call.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import numpy as np
 import torch
 
 from ailo.errors import AiloError
-from ailo.rewards import REWARD_FORMS, reward_from_logits
+from ailo.rewards import REWARD_FORMS, DiscStats, reward_from_logits
 from ailo.rollout import Batch
 
 
@@ -58,4 +59,10 @@ def batch_reward(logit: np.ndarray, form: str, batch: Batch) -> np.ndarray:
     return r.reshape(batch.n_steps, batch.n_envs)
 
 
-__all__ = ["DiscParams", "action_inputs", "batch_reward"]
+def disc_metrics(st: DiscStats, real: str = "expert") -> dict:
+    """``disc_loss`` (the BCE part), accuracy on each class and the R1 penalty, as plain floats."""
+    return {"disc_loss": float(st.loss), f"disc_acc_{real}": float(st.acc_real),
+            "disc_acc_learner": float(st.acc_fake), "disc_grad_penalty": float(st.grad_penalty)}
+
+
+__all__ = ["DiscParams", "action_inputs", "batch_reward", "disc_metrics"]

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ailo.algorithms.adversarial import DiscParams, batch_reward
+from ailo.algorithms.adversarial import DiscParams, batch_reward, disc_metrics
 from ailo.algorithms.base import Algorithm, Context
 from ailo.rewards import Discriminator, make_optimizer, train_classifier
 from ailo.rollout import Batch
@@ -58,8 +58,7 @@ class GAIfO(Algorithm):
         x_learner = self.d.features(batch.flat("obs"), s_next=batch.flat("next_obs"))
         st = train_classifier(self.d, self.d_opt, self.x_expert, x_learner, p.disc_updates, p.disc_batch,
                               p.gp_coef, self.ctx.rng)
-        return {"disc_loss": st.loss, "disc_acc_expert": st.acc_real, "disc_acc_learner": st.acc_fake,
-                "disc_grad_penalty": st.grad_penalty}
+        return disc_metrics(st)
 
     # -- step 3 ---------------------------------------------------------------------------------
     def reward(self, batch: Batch) -> np.ndarray:

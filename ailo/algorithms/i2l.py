@@ -43,7 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from ailo.algorithms.adversarial import DiscParams, action_inputs, batch_reward
+from ailo.algorithms.adversarial import DiscParams, action_inputs, batch_reward, disc_metrics
 from ailo.algorithms.base import Algorithm, Context
 from ailo.errors import AiloError
 from ailo.rewards import Discriminator, make_optimizer, train_classifier
@@ -206,7 +206,8 @@ class I2L(Algorithm):
             self.critic_opt.step()
             totals += [float(loss.detach()), float((w_e.mean() - w_b.mean()).detach()), float(gp.detach())]
         totals /= p.critic_updates
-        return {"critic_loss": totals[0], "critic_wasserstein": totals[1], "critic_grad_penalty": totals[2]}
+        return {"critic_loss": float(totals[0]), "critic_wasserstein": float(totals[1]),
+                "critic_grad_penalty": float(totals[2])}
 
     def update_models(self, batch: Batch) -> dict:
         p = self.p
@@ -216,8 +217,8 @@ class I2L(Algorithm):
         x_learner = self.d.features(batch.flat("obs"), batch.flat("act"))
         st = train_classifier(self.d, self.d_opt, x_buffer, x_learner, p.disc_updates, p.disc_batch, p.gp_coef,
                               self.ctx.rng)
-        out.update({"disc_loss": st.loss, "disc_acc_buffer": st.acc_real, "disc_acc_learner": st.acc_fake,
-                    "disc_grad_penalty": st.grad_penalty, "buffer_trajectories": len(self.buffer),
+        out.update(disc_metrics(st, real="buffer"))
+        out.update({"buffer_trajectories": len(self.buffer),
                     "buffer_transitions": self.buffer.transitions,
                     "buffer_score_mean": float(self.buffer.scores.mean()),
                     "buffer_score_min": float(self.buffer.scores.min()),

@@ -40,7 +40,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from ailo.algorithms.adversarial import DiscParams, batch_reward
+from ailo.algorithms.adversarial import DiscParams, batch_reward, disc_metrics
 from ailo.algorithms.base import Algorithm, Context
 from ailo.errors import AiloError
 from ailo.nets import RunningNorm
@@ -144,9 +144,8 @@ class VAIL(Algorithm):
         st = train_classifier(self.d, self.d_opt, self.x_expert, x_learner, p.disc_updates, p.disc_batch,
                               p.gp_coef, self.ctx.rng, logit_fn=lambda x: self.d.sample_logit(x, gen),
                               extra_loss=bottleneck)
-        return {"disc_loss": st.loss, "disc_acc_expert": st.acc_real, "disc_acc_learner": st.acc_fake,
-                "disc_grad_penalty": st.grad_penalty, "vail_kl": float(np.mean(kls)),
-                "vail_beta": self.beta, "vail_bottleneck_loss": float(np.mean(np.multiply(betas, kls)))}
+        return {**disc_metrics(st), "vail_kl": float(np.mean(kls)), "vail_beta": self.beta,
+                "vail_bottleneck_loss": float(np.mean(np.multiply(betas, kls)))}
 
     # -- step 3: (V3) ---------------------------------------------------------------------------
     def reward(self, batch: Batch) -> np.ndarray:

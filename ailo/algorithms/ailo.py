@@ -30,30 +30,21 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from ailo.algorithms.adversarial import DiscParams, action_inputs, batch_reward
 from ailo.algorithms.base import Algorithm, Context
 from ailo.errors import AiloError
 from ailo.nets import CategoricalPolicy, GaussianPolicy, make_policy
-from ailo.rewards import REWARD_FORMS, Discriminator, make_optimizer, reward_from_logits, train_classifier
+from ailo.rewards import Discriminator, make_optimizer, train_classifier
 from ailo.rollout import Batch
 
 IS_MODES = ("self-normalized", "clipped", "plain")
 
 
 @dataclass
-class AILOParams:
-    """Hyperparameters of AILO (reward-net family defaults are SPEC section 3's)."""
+class AILOParams(DiscParams):
+    """Hyperparameters of AILO. The ``disc_*``, ``gp_coef`` and ``reward_form`` fields (the shared
+    reward-net family, SPEC section 3) apply to both f_omega and D'."""
 
-    disc_lr: float = 1e-4
-    """Adam lr of f_omega and D'."""
-    disc_updates: int = 5
-    """Gradient steps per iteration for f_omega and for D'."""
-    disc_batch: int = 128
-    """Rows of each class per discriminator minibatch."""
-    disc_hidden: tuple = (128, 128, 128)
-    gp_coef: float = 10.0
-    """Weight of the R1 gradient penalty (as gp_coef / 2 * E||grad||^2)."""
-    reward_form: str = "gail"
-    """Learner reward from f_omega's logit: gail (softplus), airl (logit) or logd."""
     advisor_lr: float = 1e-4
     advisor_updates: int = 5
     """Full-batch Adam steps of the advisor per iteration (weights recomputed each step)."""
@@ -118,8 +109,7 @@ class AILO(Algorithm):
 
     def __init__(self, ctx: Context, params: AILOParams):
         super().__init__(ctx, params)
-        if params.reward_form not in REWARD_FORMS:
-            raise AiloError(f"unknown reward-form {params.reward_form!r}: use one of {', '.join(REWARD_FORMS)}")
+        params.check()
         if params.is_weights not in IS_MODES:
             raise AiloError(f"unknown is-weights {params.is_weights!r}: use one of {', '.join(IS_MODES)}")
         demos, p = ctx.demos, params
@@ -128,8 +118,7 @@ class AILO(Algorithm):
         self.advisor = make_policy(ctx.obs_space, ctx.act_space, p.advisor_hidden)
         self.advisor_opt = torch.optim.Adam(self.advisor.parameters(), lr=p.advisor_lr)
         self.discrete = isinstance(self.advisor, CategoricalPolicy)
-        n_actions = self.advisor.n_actions if self.discrete else None
-        act_dim = 1 if self.discrete else ctx.act_space.shape[0]
+        act_dim, n_actions = action_inputs(ctx.act_space)
         self.f = Discriminator(obs_dim, act_dim, self.norm, use_state=True, use_action=True,
                                hidden=p.disc_hidden, n_actions=n_actions)
         self.f_opt = make_optimizer(self.f, p.disc_lr)
@@ -162,9 +151,7 @@ class AILO(Algorithm):
 
     # -- step 4 ---------------------------------------------------------------------------------
     def reward(self, batch: Batch) -> np.ndarray:
-        logit = self.f.logits(batch.flat("obs"), batch.flat("act"))
-        r = reward_from_logits(torch.as_tensor(logit), self.p.reward_form).numpy()
-        return r.reshape(batch.n_steps, batch.n_envs)
+        return batch_reward(self.f.logits(batch.flat("obs"), batch.flat("act")), self.p.reward_form, batch)
 
     # -- step 5 ---------------------------------------------------------------------------------
     def after_policy(self, batch: Batch) -> dict:

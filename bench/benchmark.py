@@ -24,8 +24,9 @@ from pathlib import Path
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-#: PPO settings of every benchmark run (the expert's learning rate and epochs, 4 envs).
-PPO = {"n_envs": 4, "n_steps": 512, "minibatch": 64, "epochs": 10, "lr": 3e-4}
+#: PPO settings of every benchmark run (the expert's learning rate and epochs, 4 envs; a small,
+#: fast-adapting alpha so the entropy bonus never outweighs a learned reward).
+PPO = {"n_envs": 4, "n_steps": 512, "minibatch": 64, "epochs": 10, "lr": 3e-4, "init_alpha": 1e-3, "alpha_lr": 1e-2}
 #: Per-algorithm settings used in the benchmark (everything else: the Params defaults).
 PARAMS = {"ailo": {"advisor-lr": 1e-3}}
 
@@ -54,6 +55,7 @@ def main() -> None:
     ap.add_argument("--mismatches", nargs="+", default=["heavy", "drag", "light"])
     ap.add_argument("--seeds", nargs="+", type=int, default=[0])
     ap.add_argument("--steps", type=int, default=1_000_000)
+    ap.add_argument("--baseline-steps", type=int, default=None, help="steps of every algorithm but ailo (default: --steps)")
     ap.add_argument("--eval-every", type=int, default=20)
     ap.add_argument("--demos", required=True)
     ap.add_argument("--red", required=True)
@@ -64,10 +66,14 @@ def main() -> None:
     ap.add_argument("--address", default=None, help="Ray cluster address (default: a local cluster)")
     args = ap.parse_args()
 
-    jobs = [{"algo": a, "task": args.task, "mismatch": mm, "seed": s, "steps": args.steps,
+    def steps(algo: str) -> int:
+        return args.steps if algo == "ailo" or args.baseline_steps is None else args.baseline_steps
+
+    jobs = [{"algo": a, "task": args.task, "mismatch": mm, "seed": s, "steps": steps(a),
              "eval_every": args.eval_every, "demos": args.demos, "red": args.red,
              "out": str(args.runs / f"{a}-{mm}-s{s}")}
             for mm in args.mismatches for a in args.algos for s in args.seeds]
+    jobs.sort(key=lambda j: -j["steps"])  # longest first, so the pool ends together
     results = []
     if args.backend == "ray":
         import ray

@@ -17,8 +17,10 @@ loop has rolled out the learner ``pi`` in the l-MDP (``tau``):
    ``w = D'(s)/(1-D'(s)) * pi~(a|s)/pi(a|s)`` (:func:`advisor_surrogate`).
 
 Importance weights (SPEC: "say which"): by default *self-normalized* (they sum to 1), after
-truncating each raw weight at ``is_clip`` times their mean (Ionides 2008's truncated IS), with the
-self-normalized estimate of ``E[r_RED]`` as the baseline. ``is_weights=clipped`` (raw weights
+clipping each raw weight into ``[median / is_clip, median * is_clip]`` (a truncated estimator:
+with 100 expert states the state classifier's ratio spans many orders of magnitude, and truncation
+at a multiple of the *mean* still lets one weight take the whole batch), with the self-normalized
+estimate of ``E[r_RED]`` as the baseline. ``is_weights=clipped`` (raw weights
 capped at ``is_clip``, averaged over n) and ``plain`` (unbiased, unbounded variance) are the
 alternatives. The effective sample size ``(sum w)^2 / sum w^2`` is logged as a fraction of n.
 """
@@ -60,7 +62,8 @@ class AILOParams(DiscParams):
     is_weights: str = "self-normalized"
     """self-normalized | clipped | plain (see the module docstring)."""
     is_clip: float = 10.0
-    """Truncation of raw importance weights (times their mean when self-normalized; absolute when clipped)."""
+    """Truncation of raw importance weights: into [median / is_clip, median * is_clip] when
+    self-normalized; at is_clip (absolute) when clipped."""
     baseline: bool = True
     """Subtract the weighted mean RED score from the advisor's reward."""
 
@@ -75,8 +78,9 @@ def importance_weights(log_w: torch.Tensor, mode: str, clip: float) -> tuple[tor
         w = log_w.exp().clamp(max=clip)
         c = w / n
     elif mode == "self-normalized":
-        w = (log_w - log_w.max()).exp()
-        w = torch.minimum(w, clip * w.mean())
+        med = log_w.median()
+        bound = float(np.log(clip))
+        w = (log_w.clamp(med - bound, med + bound) - med).exp()
         c = w / w.sum()
     else:
         raise AiloError(f"unknown is-weights {mode!r}: use one of {', '.join(IS_MODES)}")
@@ -122,6 +126,10 @@ class AILO(Algorithm):
         self.f = Discriminator(obs_dim, act_dim, self.norm, use_state=True, use_action=True,
                                hidden=p.disc_hidden, n_actions=n_actions)
         self.f_opt = make_optimizer(self.f, p.disc_lr)
+        # f_omega sees the action the env applies (clipped to its bounds), for advisor and learner
+        # alike: out-of-range magnitudes are not physics, only a cue to tell the two apart
+        self.act_low = None if self.discrete else ctx.act_space.low.astype(np.float64)
+        self.act_high = None if self.discrete else ctx.act_space.high.astype(np.float64)
         self.d_state = Discriminator(obs_dim, act_dim, self.norm, use_state=True, hidden=p.disc_hidden)
         self.d_state_opt = make_optimizer(self.d_state, p.disc_lr)
         self.expert_states = np.concatenate([demos.observations, demos.next_observations]).astype(np.float64)
@@ -131,11 +139,14 @@ class AILO(Algorithm):
                             f"pretrain RED on demonstrations of this task")
 
     # -- steps 2 and 3 --------------------------------------------------------------------------
+    def applied(self, a: np.ndarray) -> np.ndarray:
+        return a if self.discrete else np.clip(a, self.act_low, self.act_high)
+
     def advisor_pairs(self) -> tuple[np.ndarray, np.ndarray]:
         """``(s_e, a ~ pi~(.|s_e))``, ``advisor_actions`` samples per expert state."""
         s = np.repeat(self.expert_states, self.p.advisor_actions, axis=0)
         a, _ = self.advisor.act_np(self.norm.normalize(s), self.ctx.rng)
-        return s, a.reshape(len(s), -1)
+        return s, self.applied(a.reshape(len(s), -1))
 
     def update_models(self, batch: Batch) -> dict:
         p, rng = self.p, self.ctx.rng
@@ -143,7 +154,7 @@ class AILO(Algorithm):
         st = train_classifier(self.d_state, self.d_state_opt, self.d_state.features(self.expert_states),
                               self.d_state.features(s), p.disc_updates, p.disc_batch, p.gp_coef, rng)
         s_adv, a_adv = self.advisor_pairs()
-        fs = train_classifier(self.f, self.f_opt, self.f.features(s_adv, a_adv), self.f.features(s, a),
+        fs = train_classifier(self.f, self.f_opt, self.f.features(s_adv, a_adv), self.f.features(s, self.applied(a)),
                               p.disc_updates, p.disc_batch, p.gp_coef, rng)
         return {"d_state_loss": st.loss, "d_state_acc_expert": st.acc_real, "d_state_acc_learner": st.acc_fake,
                 "f_loss": fs.loss, "f_acc_advisor": fs.acc_real, "f_acc_learner": fs.acc_fake,
@@ -151,7 +162,8 @@ class AILO(Algorithm):
 
     # -- step 4 ---------------------------------------------------------------------------------
     def reward(self, batch: Batch) -> np.ndarray:
-        return batch_reward(self.f.logits(batch.flat("obs"), batch.flat("act")), self.p.reward_form, batch)
+        return batch_reward(self.f.logits(batch.flat("obs"), self.applied(batch.flat("act"))), self.p.reward_form,
+                            batch)
 
     # -- step 5 ---------------------------------------------------------------------------------
     def after_policy(self, batch: Batch) -> dict:

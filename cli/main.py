@@ -20,7 +20,8 @@ app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_
                   help="Imitation learning from observations under transition-model disparity.")
 
 PPO_HELP = "Extra MaxEnt PPO setting KEY=VALUE (e.g. normalize-reward=false, lr-anneal=true); repeatable."
-PARAM_HELP = "Algorithm hyperparameter KEY=VALUE (see docs/algorithms); repeatable."
+PARAM_HELP = ("Algorithm hyperparameter KEY=VALUE (see docs/algorithms), or ALGO.KEY=VALUE to apply it to "
+              "ALGO only; repeatable.")
 
 
 def fail(msg: str) -> None:

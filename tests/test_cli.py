@@ -87,3 +87,11 @@ def test_corrupt_inputs_exit_2(tmp_path, pipeline):
     p = ailo("train", "--algo", "rl", "--task", "hopper", "--mismatch", "light", "--out", d / "expert", "--resume",
              "--steps", "512", *tiny, cwd=tmp_path, ok=False)
     assert p.returncode == 2 and "checkpoint was written by a run with" in p.stderr
+
+
+def test_scoped_params_apply_to_their_algorithm_only():
+    from stages.train import scoped_params
+
+    p = {"gp-coef": "5", "ailo.advisor-lr": "1e-3", "vail.i-c": "0.5"}
+    assert scoped_params("ailo", p) == {"gp-coef": "5", "advisor-lr": "1e-3"}
+    assert scoped_params("gaifo", p) == {"gp-coef": "5"}

@@ -48,6 +48,10 @@ class RunningNorm:
         self.var = np.ones(dim, dtype=np.float64)
         self.count = 0.0
         self.clip, self.eps = clip, eps
+        self._refresh()
+
+    def _refresh(self) -> None:
+        self._inv_std = 1.0 / np.sqrt(self.var + self.eps)
 
     def update(self, x: np.ndarray) -> None:
         x = np.asarray(x, dtype=np.float64).reshape(-1, self.mean.shape[0])
@@ -61,9 +65,10 @@ class RunningNorm:
         self.mean = self.mean + delta * n / total
         self.var = m2 / total
         self.count = total
+        self._refresh()
 
     def normalize(self, x: np.ndarray) -> np.ndarray:
-        z = (x - self.mean) * (1.0 / np.sqrt(self.var + self.eps))
+        z = (x - self.mean) * self._inv_std
         np.minimum(z, self.clip, out=z)
         np.maximum(z, -self.clip, out=z)
         return z
@@ -75,6 +80,7 @@ class RunningNorm:
         self.mean = np.asarray(state["mean"], dtype=np.float64).copy()
         self.var = np.asarray(state["var"], dtype=np.float64).copy()
         self.count = float(state["count"])
+        self._refresh()
 
 
 class Policy(nn.Module):
@@ -127,7 +133,8 @@ class GaussianPolicy(Policy):
         return (self._log_std() + 0.5 * (1.0 + _LOG_2PI)).sum()
 
     def _numpy_extra(self):
-        return np.clip(self.log_std.detach().double().numpy(), LOG_STD_MIN, LOG_STD_MAX).copy()
+        log_std = np.clip(self.log_std.detach().double().numpy(), LOG_STD_MIN, LOG_STD_MAX).copy()
+        return log_std, np.exp(log_std), log_std.sum() + 0.5 * _LOG_2PI * self.act_dim
 
     def act_np(self, obs: np.ndarray, rng: np.random.Generator | None) -> tuple[np.ndarray, np.ndarray]:
         """Sample (or, with ``rng=None``, take the mean) for a batch of normalized observations.
@@ -135,19 +142,19 @@ class GaussianPolicy(Policy):
         Returns ``(action, log_prob)``; the action is *not* clipped to the env's bounds.
         """
         mean = self._np_forward(obs)
-        log_std = self._np_extra
         if rng is None:
             return mean, np.full(mean.shape[0], np.nan)
+        _, std, log_norm = self._np_extra
         noise = rng.standard_normal(mean.shape)
-        act = mean + np.exp(log_std) * noise
-        logp = (-0.5 * noise**2 - log_std - 0.5 * _LOG_2PI).sum(-1)
+        act = mean + std * noise
+        logp = -0.5 * (noise * noise).sum(-1) - log_norm
         return act, logp
 
     def log_prob_np(self, obs: np.ndarray, act: np.ndarray) -> np.ndarray:
         mean = self._np_forward(obs)
-        log_std = self._np_extra
-        z = (act - mean) / np.exp(log_std)
-        return (-0.5 * z**2 - log_std - 0.5 * _LOG_2PI).sum(-1)
+        _, std, log_norm = self._np_extra
+        z = (act - mean) / std
+        return -0.5 * (z * z).sum(-1) - log_norm
 
 
 class CategoricalPolicy(Policy):

@@ -58,9 +58,10 @@ class PPOConfig:
     max_grad_norm: float = 0.5
     hidden: tuple = (64, 64)
     """Hidden layers of policy and critic (tanh)."""
-    init_alpha: float = 0.01
-    """Initial entropy coefficient."""
-    alpha_lr: float = 3e-3
+    init_alpha: float = 1e-3
+    """Initial entropy coefficient. Small: with a learned reward, a larger bonus can outweigh the
+    reward and make the learner maximize entropy instead (results/hopper_ailo_v1)."""
+    alpha_lr: float = 1e-2
     """Adam learning rate of log(alpha); ``alpha_updates`` steps per iteration."""
     alpha_updates: int = 5
     entropy_target: float | None = None

@@ -32,6 +32,8 @@ SETTINGS = {
     "paper-like": dict(n_envs=1, n_steps=2048, minibatch=64, epochs=5),
     "env-bound": dict(n_envs=8, n_steps=256, minibatch=512, epochs=5),
 }
+#: ours may step envs in worker processes (``PPOConfig.env_workers``; results do not change)
+ENV_WORKERS = {"paper-like": 1, "env-bound": 2}
 
 
 def sb3_steps_per_s(setting: dict, steps: int, seed: int) -> float:
@@ -53,13 +55,14 @@ def sb3_steps_per_s(setting: dict, steps: int, seed: int) -> float:
     return done / el
 
 
-def ailo_steps_per_s(setting: dict, steps: int, seed: int, algo: str, demos=None, red=None) -> float:
+def ailo_steps_per_s(setting: dict, steps: int, seed: int, algo: str, demos=None, red=None, env_workers: int = 1) -> float:
     from ailo.ppo import PPOConfig
     from ailo.trainer import TrainConfig, Trainer
 
     cfg = TrainConfig(task="hopper", mismatch="heavy" if algo != "rl" else "none", algo=algo, steps=steps, seed=seed,
                       eval_every=0, ppo=PPOConfig(n_envs=setting["n_envs"], n_steps=setting["n_steps"],
-                                                  minibatch=setting["minibatch"], epochs=setting["epochs"], lr=1e-4))
+                                                  minibatch=setting["minibatch"], epochs=setting["epochs"], lr=1e-4,
+                                                  env_workers=env_workers))
     tr = Trainer(cfg, demos=demos, red=red)
     # the final iteration evaluates; measure the loop without it
     t = time.perf_counter()
@@ -101,22 +104,31 @@ def main() -> None:
     for name in args.settings:
         s = SETTINGS[name]
         sb3 = sb3_steps_per_s(s, args.steps, args.seed)
-        ours = ailo_steps_per_s(s, args.steps, args.seed, "rl")
-        ailo = ailo_steps_per_s(s, args.steps, args.seed, "ailo", demos, red)
-        row = {"setting": name, **s, "steps": args.steps, "sb3_ppo_steps_per_s": sb3, "ailo_rl_steps_per_s": ours,
-               "ailo_ailo_steps_per_s": ailo, "ratio_rl_vs_sb3": ours / sb3, "ratio_ailo_vs_sb3": ailo / sb3}
+        w = ENV_WORKERS[name]
+        ours = ailo_steps_per_s(s, args.steps, args.seed, "rl", env_workers=w)
+        ailo = ailo_steps_per_s(s, args.steps, args.seed, "ailo", demos, red, env_workers=w)
+        row = {"setting": name, **s, "env_workers": w, "steps": args.steps, "sb3_ppo_steps_per_s": sb3,
+               "ailo_rl_steps_per_s": ours, "ailo_ailo_steps_per_s": ailo, "ratio_rl_vs_sb3": ours / sb3,
+               "ratio_ailo_vs_sb3": ailo / sb3}
+        if w > 1:
+            row["ailo_rl_1proc_steps_per_s"] = ailo_steps_per_s(s, args.steps, args.seed, "rl", env_workers=1)
+            row["ratio_rl_1proc_vs_sb3"] = row["ailo_rl_1proc_steps_per_s"] / sb3
         print(json.dumps(row), flush=True)
         rows.append(row)
     args.out.mkdir(parents=True, exist_ok=True)
     meta = {"command": " ".join(["python", "bench/throughput.py", *sys.argv[1:]]), "machine": platform.processor() or
             platform.machine(), "cpus": os.cpu_count(), "torch": torch.__version__, "python": platform.python_version()}
     (args.out / "throughput.json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=2) + "\n")
-    lines = ["| setting | envs x steps | minibatch | SB3 PPO steps/s | ailo rl steps/s | ratio | ailo ailo steps/s | ratio |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = ["| setting | envs x steps | minibatch | env processes (ours) | SB3 PPO steps/s | ailo rl steps/s | ratio |"
+             " ailo ailo steps/s | ratio |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['setting']} | {r['n_envs']} x {r['n_steps']} | {r['minibatch']} | {r['sb3_ppo_steps_per_s']:.0f} | "
-                     f"{r['ailo_rl_steps_per_s']:.0f} | {r['ratio_rl_vs_sb3']:.2f}x | {r['ailo_ailo_steps_per_s']:.0f} | "
-                     f"{r['ratio_ailo_vs_sb3']:.2f}x |")
+        lines.append(f"| {r['setting']} | {r['n_envs']} x {r['n_steps']} | {r['minibatch']} | {r['env_workers']} | "
+                     f"{r['sb3_ppo_steps_per_s']:.0f} | {r['ailo_rl_steps_per_s']:.0f} | {r['ratio_rl_vs_sb3']:.2f}x | "
+                     f"{r['ailo_ailo_steps_per_s']:.0f} | {r['ratio_ailo_vs_sb3']:.2f}x |")
+        if "ailo_rl_1proc_steps_per_s" in r:
+            lines.append(f"| {r['setting']} (ours in one process) | | | 1 | | {r['ailo_rl_1proc_steps_per_s']:.0f} | "
+                         f"{r['ratio_rl_1proc_vs_sb3']:.2f}x | | |")
     (args.out / "throughput.md").write_text(f"Command: `{meta['command']}`\n\n" + "\n".join(lines) + "\n")
     print("\n".join(lines))
 

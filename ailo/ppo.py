@@ -56,6 +56,8 @@ class PPOConfig:
     """PPO ratio clipping."""
     vf_coef: float = 0.5
     max_grad_norm: float = 0.5
+    target_kl: float | None = None
+    """Stop an iteration's epochs once a minibatch's approx KL exceeds 1.5 x target_kl (None: never)."""
     hidden: tuple = (64, 64)
     """Hidden layers of policy and critic (tanh)."""
     init_alpha: float = 1e-3
@@ -156,9 +158,17 @@ class MaxEntPPO:
         clip_lo, clip_hi = 1.0 - cfg.clip, 1.0 + cfg.clip
         sums = torch.zeros(4)
         steps = 0
+        epochs_run = 0
+        stop = False
         for epoch in range(cfg.epochs):
             perm = torch.as_tensor(rng.permutation(n))
-            last_epoch = epoch == cfg.epochs - 1
+            # diagnostics of the last pass only (they cost ops on the hot path); with target_kl
+            # every pass computes them, and the one that stopped early is reported
+            track = cfg.target_kl is not None or epoch == cfg.epochs - 1
+            if track:
+                sums.zero_()
+                steps = 0
+            epochs_run += 1
             for start in range(0, n - cfg.minibatch + 1, cfg.minibatch):
                 idx = perm[start:start + cfg.minibatch]
                 o = obs[idx]
@@ -167,18 +177,26 @@ class MaxEntPPO:
                 a = adv_t[idx]
                 pg_loss = -torch.min(ratio * a, ratio.clamp(clip_lo, clip_hi) * a).mean()
                 v_loss = (self.value(o) - ret_t[idx]).pow(2).mean()
+                if track:
+                    with torch.no_grad():
+                        kl = ((ratio - 1) - log_ratio).mean()
+                    if cfg.target_kl is not None and float(kl) > 1.5 * cfg.target_kl:
+                        stop = True
+                        break
                 loss = pg_loss + cfg.vf_coef * v_loss
                 self.opt.zero_grad(set_to_none=True)
                 loss.backward()
                 nn.utils.clip_grad_norm_(self.params, cfg.max_grad_norm, foreach=True)
                 self.opt.step()
-                if last_epoch:  # diagnostics of the final pass only: they cost ops on the hot path
+                if track:
                     with torch.no_grad():
-                        sums += torch.stack([pg_loss, v_loss, ((ratio - 1) - log_ratio).mean(),
-                                             ((ratio - 1).abs() > cfg.clip).float().mean()])
+                        sums += torch.stack([pg_loss, v_loss, kl, ((ratio - 1).abs() > cfg.clip).float().mean()])
                     steps += 1
+            if stop:
+                break
         sums = (sums / max(steps, 1)).tolist()
-        stats = {"policy_loss": sums[0], "value_loss": sums[1], "approx_kl": sums[2], "clip_frac": sums[3]}
+        stats = {"policy_loss": sums[0], "value_loss": sums[1], "approx_kl": sums[2], "clip_frac": sums[3],
+                 "ppo_epochs": epochs_run if not stop else epochs_run - 1 + steps / max(n // cfg.minibatch, 1)}
 
         # entropy coefficient: J(alpha) = alpha * (H - H_target), in log space
         with torch.no_grad():

@@ -72,3 +72,14 @@ def test_resume_after_kill_gives_identical_results(tmp_path):
     same_rows(ref.rows, second.rows)
     for k, v in ref.ppo.policy.state_dict().items():
         assert (second.ppo.policy.state_dict()[k] == v).all()
+
+
+def test_target_kl_stops_the_epochs_early():
+    vec = VecEnv("hopper", "none", 1, seed=0)
+    runs = {}
+    for target in (None, 1e-6):
+        ppo = MaxEntPPO(vec.observation_space, vec.action_space,
+                        PPOConfig(n_steps=256, minibatch=32, epochs=5, lr=1e-3, target_kl=target))
+        batch = _batch(ppo, 256)
+        runs[target] = ppo.update(batch, batch.env_reward, np.random.default_rng(0))["ppo_epochs"]
+    assert runs[None] == 5 and runs[1e-6] < 2

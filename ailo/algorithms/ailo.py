@@ -133,6 +133,7 @@ class AILO(Algorithm):
         self.d_state = Discriminator(obs_dim, act_dim, self.norm, use_state=True, hidden=p.disc_hidden)
         self.d_state_opt = make_optimizer(self.d_state, p.disc_lr)
         self.expert_states = np.concatenate([demos.observations, demos.next_observations]).astype(np.float64)
+        self.x_expert_states = self.d_state.features(self.expert_states)      # D' real class: fixed
         self.red = ctx.red
         if self.red.obs_dim != obs_dim:
             raise AiloError(f"RED was trained on obs_dim {self.red.obs_dim}, the task has {obs_dim}: "
@@ -151,8 +152,8 @@ class AILO(Algorithm):
     def update_models(self, batch: Batch) -> dict:
         p, rng = self.p, self.ctx.rng
         s, a = batch.flat("obs"), batch.flat("act")
-        st = train_classifier(self.d_state, self.d_state_opt, self.d_state.features(self.expert_states),
-                              self.d_state.features(s), p.disc_updates, p.disc_batch, p.gp_coef, rng)
+        st = train_classifier(self.d_state, self.d_state_opt, self.x_expert_states, self.d_state.features(s),
+                              p.disc_updates, p.disc_batch, p.gp_coef, rng)
         s_adv, a_adv = self.advisor_pairs()
         fs = train_classifier(self.f, self.f_opt, self.f.features(s_adv, a_adv), self.f.features(s, self.applied(a)),
                               p.disc_updates, p.disc_batch, p.gp_coef, rng)
@@ -175,7 +176,8 @@ class AILO(Algorithm):
         obs_t = torch.as_tensor(self.norm.normalize(s), dtype=torch.float32)
         act_t = torch.as_tensor(a, dtype=torch.float32)
         stats: dict = {}
-        expert_t = torch.as_tensor(self.norm.normalize(self.expert_states), dtype=torch.float32)
+        expert_t = (torch.as_tensor(self.norm.normalize(self.expert_states), dtype=torch.float32)
+                    if p.advisor_entropy > 0 else None)
         for _ in range(p.advisor_updates):
             logp_adv = self.advisor.log_prob(obs_t, act_t)
             loss, stats = advisor_surrogate(logp_adv, logp_beh, log_ratio, r_red, p.is_weights, p.is_clip,

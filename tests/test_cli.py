@@ -95,3 +95,15 @@ def test_scoped_params_apply_to_their_algorithm_only():
     p = {"gp-coef": "5", "ailo.advisor-lr": "1e-3", "vail.i-c": "0.5"}
     assert scoped_params("ailo", p) == {"gp-coef": "5", "advisor-lr": "1e-3"}
     assert scoped_params("gaifo", p) == {"gp-coef": "5"}
+
+
+def test_optional_settings_are_typed():
+    from ailo.algorithms.base import build_params
+    from ailo.errors import AiloError
+    from ailo.ppo import PPOConfig
+
+    cfg = build_params(PPOConfig, {"target-kl": "0.02", "entropy-target": "-2"})
+    assert cfg.target_kl == 0.02 and cfg.entropy_target == -2.0
+    assert build_params(PPOConfig, {"target-kl": "none"}).target_kl is None
+    with pytest.raises(AiloError, match="target-kl"):
+        build_params(PPOConfig, {"target-kl": "abc"})

@@ -92,11 +92,18 @@ def build_params(cls: type, overrides: dict | None) -> Any:
             raise AiloError(f"unknown parameter {key!r} for this algorithm: use one of "
                             f"{', '.join(n.replace('_', '-') for n in known) or '(none)'}")
         default = getattr(cls(), name)
-        kwargs[name] = _coerce(key, value, default)
+        kwargs[name] = _coerce(key, value, default, str(known[name].type))
     return cls(**kwargs)
 
 
-def _coerce(key: str, value, default):
+def _coerce(key: str, value, default, annotation: str = ""):
+    if default is None:  # an optional field: the annotation says what it holds
+        if isinstance(value, str) and value.lower() in ("none", "null", ""):
+            return None
+        default = next((t() for name, t in (("float", float), ("int", int), ("bool", bool)) if name in annotation),
+                       None)
+        if default is None:
+            return value
     try:
         if isinstance(default, bool):
             if isinstance(value, str):

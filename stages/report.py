@@ -1,7 +1,8 @@
 """Stage ``report``: a table and learning curves from training runs.
 
 Input: run folders written by ``ailo train`` (each with ``metrics.json`` and ``curve.csv``).
-Output folder: ``table.md`` / ``table.csv`` (final normalized returns per task, mismatch and
+Output folder (other files in it are left alone; each output file is replaced atomically):
+``report.md`` / ``table.csv`` (final normalized returns per task, mismatch and
 algorithm, mean +- std over seeds), one ``curves_<task>_<mismatch>.png`` per setting (evaluation
 episodes with the mean action on separate seeds, mean and spread over seeds) and ``summary.json``.
 """
@@ -17,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ailo.checkpoint import atomic_dir, write_json
+from ailo.checkpoint import atomic_files, write_json
 from ailo.errors import AiloError
 
 ALGO_ORDER = ["gaifo", "vail", "i2l", "bco", "ailo", "rl"]
@@ -99,7 +100,8 @@ def report(runs: list[str | Path], out: str | Path, title: str = "ailo report") 
                     f"{np.mean(tr):.4f}" if tr else "", f"{np.mean(ad):.4f}" if ad else ""])
 
     figures = {}
-    with atomic_dir(out) as tmp:
+    out = Path(out)
+    with atomic_files(out) as tmp:
         import matplotlib
 
         matplotlib.use("Agg")

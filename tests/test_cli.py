@@ -107,3 +107,16 @@ def test_optional_settings_are_typed():
     assert build_params(PPOConfig, {"target-kl": "none"}).target_kl is None
     with pytest.raises(AiloError, match="target-kl"):
         build_params(PPOConfig, {"target-kl": "abc"})
+
+
+def test_report_writes_table_and_curves_and_keeps_other_files(pipeline, tmp_path):
+    d, tiny = pipeline
+    out = tmp_path / "rep"
+    out.mkdir()
+    (out / "COMMAND.md").write_text("keep me")
+    ailo("train", "--algo", "rl", "--task", "hopper", "--mismatch", "heavy", "--demos", d / "demos.h5",
+         "--out", tmp_path / "rl", "--steps", "256", "--eval-every", "0", "--final-eval-episodes", "1", *tiny, cwd=tmp_path)
+    ailo("report", tmp_path / "rl", "--out", out, cwd=tmp_path)
+    assert (out / "COMMAND.md").read_text() == "keep me"
+    assert "| hopper | heavy:2 | rl | 1 |" in (out / "report.md").read_text()
+    assert (out / "curves_hopper_heavy-2.png").stat().st_size > 1000 and (out / "table.csv").exists()

@@ -132,6 +132,10 @@ class GaussianPolicy(Policy):
     def entropy(self) -> torch.Tensor:
         return (self._log_std() + 0.5 * (1.0 + _LOG_2PI)).sum()
 
+    def mean_entropy(self, obs: torch.Tensor) -> torch.Tensor:
+        """Mean entropy over ``obs`` (state-independent here)."""
+        return self.entropy()
+
     def _numpy_extra(self):
         log_std = np.clip(self.log_std.detach().double().numpy(), LOG_STD_MIN, LOG_STD_MAX).copy()
         return log_std, np.exp(log_std), log_std.sum() + 0.5 * _LOG_2PI * self.act_dim
@@ -174,6 +178,11 @@ class CategoricalPolicy(Policy):
 
     def probs(self, obs: torch.Tensor) -> torch.Tensor:
         return torch.softmax(self.body(obs), -1)
+
+    def mean_entropy(self, obs: torch.Tensor) -> torch.Tensor:
+        """Mean entropy of the action distribution over the rows of ``obs``."""
+        p = self.probs(obs)
+        return -(p * torch.log(p.clamp_min(1e-12))).sum(-1).mean()
 
     def act_np(self, obs, rng):
         logits = self._np_forward(obs)

@@ -25,6 +25,12 @@ class LoadedPolicy:
     def normalize(self, obs: np.ndarray) -> np.ndarray:
         return self.obs_norm.normalize(obs) if self.obs_norm is not None else obs
 
+    def check_obs_dim(self, obs_dim: int, where: str, task: str) -> None:
+        """Fail unless this policy reads observations of width ``obs_dim`` (those of ``task``)."""
+        if obs_dim != self.policy.obs_dim:
+            raise AiloError(f"policy {where} expects obs_dim {self.policy.obs_dim} but task {task} has {obs_dim}: "
+                            f"pass the task it was trained on, or re-train it with this version")
+
 
 def save_policy(folder: str | Path, policy: Policy, obs_norm: RunningNorm | None, meta: dict) -> None:
     spec = {

@@ -28,7 +28,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from ailo.nets import CategoricalPolicy, RunningNorm, ValueNet, default_entropy_target, make_policy
+from ailo.nets import RunningNorm, ValueNet, default_entropy_target, make_policy
 from ailo.rollout import Batch, gae
 
 
@@ -123,12 +123,6 @@ class MaxEntPPO:
             reward = reward / np.sqrt(self.ret_norm.var[0] + 1e-8)
         return reward - self.alpha * batch.logp
 
-    def entropy(self, obs_t: torch.Tensor) -> torch.Tensor:
-        if isinstance(self.policy, CategoricalPolicy):
-            p = self.policy.probs(obs_t)
-            return -(p * torch.log(p.clamp_min(1e-12))).sum(-1).mean()
-        return self.policy.entropy()
-
     # -- one PPO iteration -----------------------------------------------------------------------
     def update(self, batch: Batch, reward: np.ndarray, rng: np.random.Generator) -> dict:
         """One MaxEnt PPO update on ``batch`` with source reward ``reward`` (shape ``(T, N)``)."""
@@ -200,7 +194,7 @@ class MaxEntPPO:
 
         # entropy coefficient: J(alpha) = alpha * (H - H_target), in log space
         with torch.no_grad():
-            ent = float(self.entropy(obs))
+            ent = float(self.policy.mean_entropy(obs))
         for _ in range(cfg.alpha_updates):
             alpha_loss = self.log_alpha.exp() * (ent - self.entropy_target)
             self.alpha_opt.zero_grad(set_to_none=True)

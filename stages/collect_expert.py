@@ -48,9 +48,7 @@ def collect_expert(expert: str | Path, out: str | Path, transitions: int | None 
     n = transitions if transitions is not None else spec.demo_transitions
     ev = Evaluator(spec, mismatch, rollouts, seed)
     try:
-        if ev.vec.observation_space.shape[0] != loaded.policy.obs_dim:
-            raise AiloError(f"expert {expert} expects obs_dim {loaded.policy.obs_dim}, task {task} has "
-                            f"{ev.vec.observation_space.shape[0]}: re-train the expert with this version")
+        loaded.check_obs_dim(ev.vec.observation_space.shape[0], str(expert), task)
         returns, episodes = ev.run(loaded.policy, loaded.normalize, record=True)
     finally:
         ev.close()

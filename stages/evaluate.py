@@ -6,7 +6,6 @@ from pathlib import Path
 
 from ailo.checkpoint import write_json
 from ailo.demos import read_demos
-from ailo.errors import AiloError
 from ailo.evaluation import Evaluator, summarize
 from ailo.policy_io import load_policy
 from ailo.tasks import get_task, parse_mismatch
@@ -26,9 +25,7 @@ def evaluate(policy: str | Path, task: str | None = None, mismatch: str | None =
         expert_mean = d.expert_return_mean
     ev = Evaluator(spec, mm, episodes, seed)
     try:
-        if ev.vec.observation_space.shape[0] != loaded.policy.obs_dim:
-            raise AiloError(f"policy {policy} expects obs_dim {loaded.policy.obs_dim} but task {task} has "
-                            f"{ev.vec.observation_space.shape[0]}: pass the task it was trained on")
+        loaded.check_obs_dim(ev.vec.observation_space.shape[0], str(policy), task)
         returns = ev.returns(loaded.policy, loaded.normalize)
     finally:
         ev.close()

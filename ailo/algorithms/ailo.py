@@ -183,7 +183,7 @@ class AILO(Algorithm):
             loss, stats = advisor_surrogate(logp_adv, logp_beh, log_ratio, r_red, p.is_weights, p.is_clip,
                                             p.baseline)
             if p.advisor_entropy > 0:
-                loss = loss - p.advisor_entropy * self.advisor_entropy(expert_t)
+                loss = loss - p.advisor_entropy * self.advisor.mean_entropy(expert_t)
             self.advisor_opt.zero_grad(set_to_none=True)
             loss.backward()
             self.advisor_opt.step()
@@ -196,12 +196,6 @@ class AILO(Algorithm):
         if isinstance(self.advisor, GaussianPolicy):
             out["advisor_log_std"] = float(self.advisor.log_std.detach().mean())
         return out
-
-    def advisor_entropy(self, obs_t: torch.Tensor) -> torch.Tensor:
-        if self.discrete:
-            probs = self.advisor.probs(obs_t)
-            return -(probs * torch.log(probs.clamp_min(1e-12))).sum(-1).mean()
-        return self.advisor.entropy()
 
     def extra_policies(self) -> dict:
         return {"advisor": (self.advisor, self.norm)}

@@ -98,6 +98,13 @@ class Policy(nn.Module):
     def _numpy_extra(self):
         return None
 
+    def log_prob_applied(self, obs: torch.Tensor, act: torch.Tensor, low=None, high=None) -> torch.Tensor:
+        """log-probability of the action the env applies (the sampled one clipped into ``[low, high]``).
+
+        The same as :meth:`log_prob` unless a subclass's actions can fall outside the env's bounds.
+        """
+        return self.log_prob(obs, act)
+
     def _np_forward(self, obs: np.ndarray) -> np.ndarray:
         h = obs
         last = len(self._np) - 1
@@ -128,6 +135,30 @@ class GaussianPolicy(Policy):
         log_std = self._log_std()
         z = (act - mean) / log_std.exp()
         return (-0.5 * z.pow(2) - log_std - 0.5 * _LOG_2PI).sum(-1)
+
+    def log_prob_applied(self, obs, act, low=None, high=None):
+        """log-probability of ``clip(a, low, high)`` under the clipped Gaussian (Fujita & Maeda 2018).
+
+        The env only sees the clipped action, so a coordinate at a bound has the probability mass of
+        the Gaussian's tail beyond it, ``Phi((low - mu) / sigma)`` or ``Phi((mu - high) / sigma)``; a
+        coordinate inside has the Gaussian density. A sampled ``act`` (raw or clipped) is classified by
+        ``act <= low`` / ``act >= high``. Two policies' ratio of these is the importance ratio of the
+        transitions they cause, and it stays finite when a mean wanders past the bounds.
+        """
+        if low is None or high is None:
+            return self.log_prob(obs, act)
+        low = torch.as_tensor(low, dtype=act.dtype)
+        high = torch.as_tensor(high, dtype=act.dtype)
+        mean = self.body(obs)
+        log_std = self._log_std()
+        std = log_std.exp()
+        a = torch.minimum(torch.maximum(act, low), high)
+        z = (a - mean) / std
+        inside = -0.5 * z.pow(2) - log_std - 0.5 * _LOG_2PI
+        below = torch.special.log_ndtr((low - mean) / std)
+        above = torch.special.log_ndtr((mean - high) / std)
+        out = torch.where(act <= low, below, torch.where(act >= high, above, inside))
+        return out.sum(-1)
 
     def entropy(self) -> torch.Tensor:
         return (self._log_std() + 0.5 * (1.0 + _LOG_2PI)).sum()

@@ -27,8 +27,22 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 #: PPO settings of every benchmark run (the expert's learning rate and epochs, 4 envs; a small,
 #: fast-adapting alpha so the entropy bonus never outweighs a learned reward).
 PPO = {"n_envs": 4, "n_steps": 512, "minibatch": 64, "epochs": 10, "lr": 3e-4, "init_alpha": 1e-3, "alpha_lr": 1e-2}
+#: Per-algorithm changes to PPO. The RL oracle is an upper reference, not an imitation method: it
+#: is trained like the expert, with return-based reward scaling (the env reward is ~3 per step,
+#: and the unscaled returns slow its critic down; results/hopper/README.md).
+PPO_BY_ALGO = {"rl": {"normalize_reward": True}}
 #: Per-algorithm settings used in the benchmark (everything else: the Params defaults).
 PARAMS = {"ailo": {"advisor-lr": 1e-3}}
+
+
+def _value(text: str):
+    """A command-line value as int, float, bool or string (the stages coerce it to the field's type)."""
+    for cast in (int, float):
+        try:
+            return cast(text)
+        except ValueError:
+            pass
+    return {"true": True, "false": False}.get(text.lower(), text)
 
 
 def run_one(job: dict) -> dict:
@@ -42,7 +56,7 @@ def run_one(job: dict) -> dict:
         return json.loads((out / "metrics.json").read_text())
     t = time.time()
     m = train(job["algo"], job["task"], job["mismatch"], out, demos=job["demos"], red=job["red"], steps=job["steps"],
-              seed=job["seed"], ppo=PPO, params=PARAMS.get(job["algo"], {}), eval_every=job["eval_every"],
+              seed=job["seed"], ppo=job["ppo"], params=job["params"], eval_every=job["eval_every"],
               resume=True, show_progress=False)
     m["bench_wall_s"] = time.time() - t
     return m
@@ -64,13 +78,34 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--backend", choices=["process", "ray"], default="process")
     ap.add_argument("--address", default=None, help="Ray cluster address (default: a local cluster)")
+    ap.add_argument("--ppo", action="append", default=[], metavar="[ALGO.]KEY=VALUE",
+                    help="override one PPO setting of every run, or of one algorithm's runs with an ALGO. prefix "
+                         "(repeatable), e.g. --ppo lr=1e-4 --ppo rl.normalize-reward=false")
+    ap.add_argument("--param", action="append", default=[], metavar="ALGO.KEY=VALUE",
+                    help="override one algorithm setting (repeatable), e.g. --param ailo.advisor-lr=3e-4")
     args = ap.parse_args()
+    ppo = {a: {**PPO, **PPO_BY_ALGO.get(a, {})} for a in args.algos}
+    params = {a: dict(PARAMS.get(a, {})) for a in args.algos}
+    for item in args.ppo:
+        key, sep, val = item.partition("=")
+        algo, dot, name = key.rpartition(".")
+        if not sep or (dot and algo not in ppo):
+            ap.error(f"--ppo {item!r}: expected [ALGO.]KEY=VALUE with ALGO one of {', '.join(args.algos)}")
+        for a in ([algo] if dot else args.algos):
+            ppo[a][name.replace("-", "_")] = _value(val)
+    for item in args.param:
+        scoped, sep, val = item.partition("=")
+        algo, dot, key = scoped.partition(".")
+        if not (sep and dot) or algo not in params:
+            ap.error(f"--param {item!r}: expected ALGO.KEY=VALUE with ALGO one of {', '.join(args.algos)}")
+        params[algo][key] = _value(val)
 
     def steps(algo: str) -> int:
         return args.steps if algo == "ailo" or args.baseline_steps is None else args.baseline_steps
 
     jobs = [{"algo": a, "task": args.task, "mismatch": mm, "seed": s, "steps": steps(a),
              "eval_every": args.eval_every, "demos": args.demos, "red": args.red,
+             "ppo": ppo[a], "params": params[a],
              "out": str(args.runs / f"{a}-{mm}-s{s}")}
             for mm in args.mismatches for a in args.algos for s in args.seeds]
     jobs.sort(key=lambda j: -j["steps"])  # longest first, so the pool ends together
@@ -95,8 +130,8 @@ def main() -> None:
 
         report([j["out"] for j in jobs], args.report, title=f"{args.task}: {', '.join(args.algos)}")
         cmd = " ".join(["python", "bench/benchmark.py", *sys.argv[1:]])
-        (args.report / "COMMAND.md").write_text(f"```\n{cmd}\n```\n\nPPO: {json.dumps(PPO)}\n\n"
-                                                f"Algorithm settings: {json.dumps(PARAMS)}\n")
+        (args.report / "COMMAND.md").write_text(f"```\n{cmd}\n```\n\nPPO: {json.dumps(ppo)}\n\n"
+                                                f"Algorithm settings: {json.dumps(params)}\n")
 
 
 if __name__ == "__main__":

@@ -22,6 +22,8 @@ from ailo.checkpoint import atomic_files, write_json
 from ailo.errors import AiloError
 
 ALGO_ORDER = ["gaifo", "vail", "i2l", "bco", "ailo", "rl"]
+#: Evaluations averaged for the "last evaluations" column.
+LAST_K = 5
 
 
 def _read_run(folder: Path) -> dict:
@@ -42,6 +44,12 @@ def _series(rows: list[dict], key: str) -> tuple[np.ndarray, np.ndarray]:
             xs.append(float(r["env_steps"]))
             ys.append(float(v))
     return np.array(xs), np.array(ys)
+
+
+def _last_evals(rows: list[dict], k: int = LAST_K) -> float | None:
+    """Mean of the last ``k`` evaluations of a run (a less noisy read of where it ended)."""
+    _, ys = _series(rows, "eval_normalized")
+    return float(ys[-k:].mean()) if len(ys) else None
 
 
 def _fmt(vals: list[float]) -> str:
@@ -74,6 +82,7 @@ def report(runs: list[str | Path], out: str | Path, title: str = "ailo report") 
                 "task": t, "mismatch": mm, "algo": a, "seeds": len(g),
                 "env_steps": int(np.mean([m["env_steps"] for m in ms])),
                 "eval_normalized": [m.get("final_eval_normalized") for m in ms],
+                "eval_normalized_last": [_last_evals(d["rows"]) for d in g],
                 "advisor_normalized": [m.get("final_advisor_normalized") for m in ms],
                 "train_normalized_last10": [m.get("train_normalized_last10") for m in ms],
             })
@@ -81,22 +90,28 @@ def report(runs: list[str | Path], out: str | Path, title: str = "ailo report") 
     md = [f"# {title}", "",
           "Normalized return = learner's mean episodic return in the l-MDP / expert's mean return in the e-MDP.",
           "`eval` = 10 separate episodes with the mean action on evaluation seeds at the end of training;",
-          "`train (last 10 it.)` = the stochastic training episodes of the last 10 iterations.", "",
-          "| task | mismatch | algo | seeds | env steps | eval normalized | train normalized (last 10 it.) | advisor (eval) |",
-          "|---|---|---|---|---|---|---|---|"]
+          f"`last {LAST_K} evals` = the mean of each run's last {LAST_K} evaluations (the final one included);",
+          "`train (last 10 it.)` = the stochastic training episodes of the last 10 iterations.",
+          "With several seeds: mean ± std over seeds.", "",
+          f"| task | mismatch | algo | seeds | env steps | eval normalized | last {LAST_K} evals | "
+          "train normalized (last 10 it.) | advisor (eval) |",
+          "|---|---|---|---|---|---|---|---|---|"]
     buf = io.StringIO()
     w = csv.writer(buf)
     w.writerow(["task", "mismatch", "algo", "seeds", "env_steps", "eval_normalized_mean", "eval_normalized_std",
-                "train_normalized_last10_mean", "advisor_normalized_mean"])
+                f"eval_normalized_last{LAST_K}_mean", "train_normalized_last10_mean", "advisor_normalized_mean"])
     for r in table_rows:
         adv = _fmt([v for v in r["advisor_normalized"] if v is not None]) if r["algo"] == "ailo" else ""
         md.append(f"| {r['task']} | {r['mismatch']} | {r['algo']} | {r['seeds']} | {r['env_steps']:,} | "
-                  f"{_fmt(r['eval_normalized'])} | {_fmt(r['train_normalized_last10'])} | {adv} |")
+                  f"{_fmt(r['eval_normalized'])} | {_fmt(r['eval_normalized_last'])} | "
+                  f"{_fmt(r['train_normalized_last10'])} | {adv} |")
         ev = [v for v in r["eval_normalized"] if v is not None]
         tr = [v for v in r["train_normalized_last10"] if v is not None]
         ad = [v for v in r["advisor_normalized"] if v is not None]
+        la = [v for v in r["eval_normalized_last"] if v is not None]
         w.writerow([r["task"], r["mismatch"], r["algo"], r["seeds"], r["env_steps"],
                     f"{np.mean(ev):.4f}" if ev else "", f"{np.std(ev):.4f}" if ev else "",
+                    f"{np.mean(la):.4f}" if la else "",
                     f"{np.mean(tr):.4f}" if tr else "", f"{np.mean(ad):.4f}" if ad else ""])
 
     figures = {}

@@ -6,7 +6,7 @@ from ailo.algorithms.ailo import AILO, AILOParams, advisor_surrogate, importance
 from ailo.algorithms.base import Context
 from ailo.demos import Demos
 from ailo.gridworld import GridWorld
-from ailo.nets import RunningNorm
+from ailo.nets import GaussianPolicy, RunningNorm
 from ailo.ppo import MaxEntPPO, PPOConfig
 from ailo.red import REDConfig, pretrain_red
 from ailo.rewards import Discriminator, make_optimizer, train_classifier
@@ -57,6 +57,49 @@ def test_is_weighted_advisor_gradient_equals_the_on_policy_gradient_in_expectati
     a = rng.standard_normal(400_000)
     logp_beh = -0.5 * a**2 - 0.5 * np.log(2 * np.pi)
     assert grad_estimate(a, logp_beh, "self-normalized", baseline=True) == pytest.approx(ref, rel=0.05)
+
+
+def _constant_gaussian(mean: float, std: float) -> GaussianPolicy:
+    """A 1-D policy that ignores its (1-D) input: mean = the last layer's bias."""
+    pol = GaussianPolicy(1, 1, hidden=(4,))
+    with torch.no_grad():
+        for m in pol.body:
+            if isinstance(m, torch.nn.Linear):
+                m.weight.zero_()
+                m.bias.zero_()
+        pol.body[-1].bias.fill_(mean)
+        pol.log_std.fill_(np.log(std))
+    return pol
+
+
+def test_applied_action_likelihood_is_the_clipped_gaussian():
+    pol = _constant_gaussian(0.5, 0.5)
+    obs = torch.zeros(4, 1)
+    act = torch.tensor([[1.0], [3.0], [0.2], [-7.0]])
+    p = pol.log_prob_applied(obs, act, torch.tensor([-1.0]), torch.tensor([1.0])).exp().detach().numpy()
+    upper, lower = 1 - 0.841344746, 0.001349898          # 1 - Phi(1), Phi(-3)
+    density = np.exp(-0.5 * 0.6**2) / (0.5 * np.sqrt(2 * np.pi))
+    np.testing.assert_allclose(p, [upper, upper, density, lower], rtol=1e-5)
+    far = _constant_gaussian(130.0, 0.08)                # the drift raw densities allowed: still finite
+    lp = far.log_prob_applied(obs, act, torch.tensor([-1.0]), torch.tensor([1.0])).detach()
+    assert torch.isfinite(lp[2]) and float(lp[0]) == pytest.approx(0.0, abs=1e-6)
+
+
+def test_applied_action_is_gradient_matches_the_clipped_bandit_gradient():
+    # reward r = clip(a, -1, 1); d/dmu E_{a~N(mu, sd)}[clip(a)] = Phi((1-mu)/sd) - Phi((-1-mu)/sd)
+    mu, sd, n = 1.2, 0.5, 400_000
+    ref = 0.344578258 - 5.4e-6                           # Phi(-0.4) - Phi(-4.4)
+    bounds = (torch.tensor([-1.0]), torch.tensor([1.0]))
+    beh, adv = _constant_gaussian(0.0, 1.0), _constant_gaussian(mu, sd)
+    a = torch.as_tensor(np.random.default_rng(0).standard_normal((n, 1)), dtype=torch.float32)
+    obs = torch.zeros(n, 1)
+    with torch.no_grad():
+        logp_beh = beh.log_prob_applied(obs, a, *bounds)
+    loss, stats = advisor_surrogate(adv.log_prob_applied(obs, a, *bounds), logp_beh, torch.zeros(n),
+                                    a.clamp(-1, 1)[:, 0], mode="self-normalized", clip=1e9, baseline=True)
+    loss.backward()
+    assert -float(adv.body[-1].bias.grad) == pytest.approx(ref, rel=0.05)
+    assert 0.05 < stats["is_ess"] < 1.0
 
 
 def test_importance_weights_self_normalize_and_report_ess():
@@ -152,7 +195,7 @@ def test_learner_visits_the_expert_states_in_the_grid_world(tmp_path):
     cfg = TrainConfig(task="grid", mismatch="nodiag", algo="ailo", steps=60_000, seed=0, eval_every=0,
                       ppo=PPOConfig(n_envs=4, n_steps=128, minibatch=128, lr=1e-3, init_alpha=1e-4),
                       algo_params={"disc-lr": 1e-3, "advisor-lr": 1e-3, "advisor-entropy": 0.05, "gp-coef": 1.0,
-                                   "reward-form": "airl"})
+                                   "reward-form": "airl", "baseline": True})
     tr = Trainer(cfg, demos, red)
     tr.run()
     env = GridWorld(allow_diagonal=False)

@@ -1,5 +1,6 @@
 """The command line end to end on tiny budgets, and its error contract (one line, exit 2)."""
 
+import csv
 import json
 import os
 import subprocess
@@ -120,3 +121,27 @@ def test_report_writes_table_and_curves_and_keeps_other_files(pipeline, tmp_path
     assert (out / "COMMAND.md").read_text() == "keep me"
     assert "| hopper | heavy:2 | rl | 1 |" in (out / "report.md").read_text()
     assert (out / "curves_hopper_heavy-2.png").stat().st_size > 1000 and (out / "table.csv").exists()
+
+
+def _fake_run(folder: Path, seed: int, evals: list[float]) -> Path:
+    folder.mkdir(parents=True)
+    rows = ["iteration,env_steps,eval_normalized"] + [f"{i},{1000 * (i + 1)},{v}" for i, v in enumerate(evals)]
+    (folder / "curve.csv").write_text("\n".join(rows) + "\n")
+    (folder / "metrics.json").write_text(json.dumps({
+        "task": "hopper", "mismatch": "heavy:2", "algo": "gaifo", "seed": seed, "env_steps": 1000 * len(evals),
+        "final_eval_normalized": evals[-1], "train_normalized_last10": 0.5}))
+    return folder
+
+
+def test_report_averages_seeds_and_the_last_evaluations(tmp_path):
+    from stages.report import report
+
+    a = _fake_run(tmp_path / "a", 0, [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6])  # last 5: 0.2..0.6 -> 0.4
+    b = _fake_run(tmp_path / "b", 1, [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])  # last 5: 0.2
+    summary = report([a, b], tmp_path / "rep")
+    (row,) = summary["rows"]
+    assert row["seeds"] == 2 and row["eval_normalized_last"] == pytest.approx([0.4, 0.2])
+    table = list(csv.DictReader((tmp_path / "rep" / "table.csv").open()))
+    assert float(table[0]["eval_normalized_mean"]) == pytest.approx(0.8)
+    assert float(table[0]["eval_normalized_last5_mean"]) == pytest.approx(0.3)
+    assert "0.80 ± 0.20" in (tmp_path / "rep" / "report.md").read_text()

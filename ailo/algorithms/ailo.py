@@ -17,12 +17,33 @@ loop has rolled out the learner ``pi`` in the l-MDP (``tau``):
    ``w = D'(s)/(1-D'(s)) * pi~(a|s)/pi(a|s)`` (:func:`advisor_surrogate`).
 
 Importance weights (SPEC: "say which"): by default *self-normalized* (they sum to 1), after
-clipping each raw weight into ``[median / is_clip, median * is_clip]`` (a truncated estimator:
-with 100 expert states the state classifier's ratio spans many orders of magnitude, and truncation
-at a multiple of the *mean* still lets one weight take the whole batch), with the self-normalized
-estimate of ``E[r_RED]`` as the baseline. ``is_weights=clipped`` (raw weights
+truncating each raw weight at ``median * is_clip`` (a truncated estimator: with 100 expert states
+the state classifier's ratio spans many orders of magnitude, and truncation at a multiple of the
+*mean* still lets one weight take the whole batch), and no baseline. Weights are never raised: an earlier version also clipped them from
+below at ``median / is_clip``, which gave samples the advisor would never draw a tenth of a typical
+weight -- and their score ``d log pi~ / d theta`` is huge -- so they steered the advisor (its mean
+ran off past the action bounds and the ESS sat at the 0.51 that a half-high, half-low clip gives).
+
+Baseline (SPEC: "subtract a baseline"): available as ``baseline=True`` (the self-normalized
+estimate of ``E[r_RED]``), off by default. On-policy, ``E[b grad log pi~] = 0``; with
+self-normalized weights on the learner's samples, ``sum_i c_i grad log pi~(a_i|s_i)`` is the
+gradient of the weighted log-likelihood of those samples, so subtracting ``b`` pushes the advisor
+away from every sample by ``b`` at every step. On Hopper that push moved the advisor's mean
+steadily off the learner's actions (``is_log_w_mean`` fell to -3e5 within 300k steps) and drove
+its log-std to the floor. Without the baseline every term pulls toward a learner action, weighted
+by ``c_i * r_RED(s_i, s'_i)``: an importance-weighted, RED-weighted regression onto the learner's
+best transitions, which stays inside the data. ``is_weights=clipped`` (raw weights
 capped at ``is_clip``, averaged over n) and ``plain`` (unbiased, unbounded variance) are the
 alternatives. The effective sample size ``(sum w)^2 / sum w^2`` is logged as a fraction of n.
+
+Action space of the ratio and of the score function (``is_actions``): the env clips actions to its
+bounds, so the transitions -- all Eq. 5 rewards -- depend only on the applied action
+``clip(a)``. By default both ``pi~`` and ``pi`` are scored as distributions over the applied action
+(the clipped Gaussian: tail mass at a bound, density inside). With the raw Gaussian densities
+instead, nothing holds the advisor's mean inside the bounds (past them every action has the same
+effect), it drifted to |mean| ~ 130 on Hopper with the log-std at its floor, and the log-ratios of
+the learner's samples reached -1e6: the weights then carried no information (ESS pinned at ~0.5
+by the clipping alone) and the advisor acted bang-bang.
 """
 
 from __future__ import annotations
@@ -40,6 +61,7 @@ from ailo.rewards import Discriminator, make_optimizer, train_classifier
 from ailo.rollout import Batch
 
 IS_MODES = ("self-normalized", "clipped", "plain")
+IS_ACTIONS = ("applied", "raw")
 
 
 @dataclass
@@ -62,10 +84,19 @@ class AILOParams(DiscParams):
     is_weights: str = "self-normalized"
     """self-normalized | clipped | plain (see the module docstring)."""
     is_clip: float = 10.0
-    """Truncation of raw importance weights: into [median / is_clip, median * is_clip] when
-    self-normalized; at is_clip (absolute) when clipped."""
-    baseline: bool = True
-    """Subtract the weighted mean RED score from the advisor's reward."""
+    """Truncation of raw importance weights: at median * is_clip when self-normalized; at is_clip
+    (absolute) when clipped."""
+    baseline: bool = False
+    """Subtract the weighted mean RED score from the advisor's reward. Off by default: with
+    self-normalized weights of off-policy samples, ``-b * sum_i c_i grad log pi~(a_i|s_i)`` is not
+    zero in expectation but ``b`` times a push *away* from the weighted samples (see the module
+    docstring); without it the update pulls the advisor toward the learner's actions in proportion
+    to ``c_i * r_RED`` and cannot run off."""
+    is_actions: str = "applied"
+    """applied | raw: the action space of Eq. 5's ratio ``pi~(a|s)/pi(a|s)`` and score function.
+    ``applied`` (continuous actions) uses the likelihood of the action the env applies (the clipped
+    Gaussian, :meth:`ailo.nets.GaussianPolicy.log_prob_applied`); ``raw`` the Gaussian density of the
+    sampled action. See the module docstring."""
 
 
 def importance_weights(log_w: torch.Tensor, mode: str, clip: float) -> tuple[torch.Tensor, float]:
@@ -80,7 +111,7 @@ def importance_weights(log_w: torch.Tensor, mode: str, clip: float) -> tuple[tor
     elif mode == "self-normalized":
         med = log_w.median()
         bound = float(np.log(clip))
-        w = (log_w.clamp(med - bound, med + bound) - med).exp()
+        w = (log_w.clamp(max=med + bound) - med).exp()
         c = w / w.sum()
     else:
         raise AiloError(f"unknown is-weights {mode!r}: use one of {', '.join(IS_MODES)}")
@@ -116,6 +147,8 @@ class AILO(Algorithm):
         params.check()
         if params.is_weights not in IS_MODES:
             raise AiloError(f"unknown is-weights {params.is_weights!r}: use one of {', '.join(IS_MODES)}")
+        if params.is_actions not in IS_ACTIONS:
+            raise AiloError(f"unknown is-actions {params.is_actions!r}: use one of {', '.join(IS_ACTIONS)}")
         demos, p = ctx.demos, params
         self.norm = demos.state_normalizer()
         obs_dim = ctx.obs_space.shape[0]
@@ -130,6 +163,11 @@ class AILO(Algorithm):
         # alike: out-of-range magnitudes are not physics, only a cue to tell the two apart
         self.act_low = None if self.discrete else ctx.act_space.low.astype(np.float64)
         self.act_high = None if self.discrete else ctx.act_space.high.astype(np.float64)
+        # bounds of Eq. 5's likelihoods (None: the raw densities)
+        self.is_bounds = ((None, None) if self.discrete or p.is_actions == "raw" else
+                          (torch.as_tensor(self.act_low, dtype=torch.float32),
+                           torch.as_tensor(self.act_high, dtype=torch.float32)))
+        self._logp_beh = None   # the behaviour policy's log-likelihoods of this iteration's batch
         self.d_state = Discriminator(obs_dim, act_dim, self.norm, use_state=True, hidden=p.disc_hidden)
         self.d_state_opt = make_optimizer(self.d_state, p.disc_lr)
         self.expert_states = np.concatenate([demos.observations, demos.next_observations]).astype(np.float64)
@@ -149,8 +187,23 @@ class AILO(Algorithm):
         a, _ = self.advisor.act_np(self.norm.normalize(s), self.ctx.rng)
         return s, self.applied(a.reshape(len(s), -1))
 
+    def behaviour_log_prob(self, batch: Batch) -> torch.Tensor:
+        """log pi(a|s) of the batch under the policy that collected it, in Eq. 5's action space.
+
+        Must run before the learner's update (it is, from :meth:`update_models`): the learner and
+        its observation normalizer are then still the ones that sampled the batch.
+        """
+        if self.is_bounds[0] is None:
+            return torch.as_tensor(batch.flat("logp"), dtype=torch.float32)
+        ppo = self.ctx.ppo
+        with torch.no_grad():
+            obs = torch.as_tensor(ppo.normalize(batch.flat("obs")), dtype=torch.float32)
+            act = torch.as_tensor(batch.flat("act"), dtype=torch.float32)
+            return ppo.policy.log_prob_applied(obs, act, *self.is_bounds)
+
     def update_models(self, batch: Batch) -> dict:
         p, rng = self.p, self.ctx.rng
+        self._logp_beh = (batch, self.behaviour_log_prob(batch))
         s, a = batch.flat("obs"), batch.flat("act")
         st = train_classifier(self.d_state, self.d_state_opt, self.x_expert_states, self.d_state.features(s),
                               p.disc_updates, p.disc_batch, p.gp_coef, rng)
@@ -172,14 +225,17 @@ class AILO(Algorithm):
         s, a, s2 = batch.flat("obs"), batch.flat("act"), batch.flat("next_obs")
         r_red = torch.as_tensor(self.red.score(s, s2), dtype=torch.float32)
         log_ratio = torch.as_tensor(self.d_state.logits(s), dtype=torch.float32)
-        logp_beh = torch.as_tensor(batch.flat("logp"), dtype=torch.float32)
+        if self._logp_beh is None or self._logp_beh[0] is not batch:
+            raise AiloError("AILO.after_policy needs update_models on the same batch first (Algorithm 1's order)")
+        logp_beh = self._logp_beh[1]
+        self._logp_beh = None
         obs_t = torch.as_tensor(self.norm.normalize(s), dtype=torch.float32)
         act_t = torch.as_tensor(a, dtype=torch.float32)
         stats: dict = {}
         expert_t = (torch.as_tensor(self.norm.normalize(self.expert_states), dtype=torch.float32)
                     if p.advisor_entropy > 0 else None)
         for _ in range(p.advisor_updates):
-            logp_adv = self.advisor.log_prob(obs_t, act_t)
+            logp_adv = self.advisor.log_prob_applied(obs_t, act_t, *self.is_bounds)
             loss, stats = advisor_surrogate(logp_adv, logp_beh, log_ratio, r_red, p.is_weights, p.is_clip,
                                             p.baseline)
             if p.advisor_entropy > 0:
@@ -216,4 +272,4 @@ class AILO(Algorithm):
         self.advisor.sync_numpy()
 
 
-__all__ = ["AILO", "AILOParams", "advisor_surrogate", "importance_weights"]
+__all__ = ["AILO", "AILOParams", "IS_ACTIONS", "advisor_surrogate", "importance_weights"]

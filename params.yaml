@@ -29,7 +29,7 @@ train:
   minibatch: 64
   epochs: 10
   lr: 0.0003
-  init_alpha: 0.001      # small, fast-adapting entropy coefficient (the defaults; results/hopper_ailo_v1: why)
+  init_alpha: 0.001      # small, fast-adapting entropy coefficient (the defaults; results/superseded/hopper_v1: why)
   alpha_lr: 0.01
   advisor_lr: 0.001
   eval_every: 5

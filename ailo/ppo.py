@@ -62,7 +62,7 @@ class PPOConfig:
     """Hidden layers of policy and critic (tanh)."""
     init_alpha: float = 1e-3
     """Initial entropy coefficient. Small: with a learned reward, a larger bonus can outweigh the
-    reward and make the learner maximize entropy instead (results/hopper_ailo_v1)."""
+    reward and make the learner maximize entropy instead (results/superseded/hopper_v1)."""
     alpha_lr: float = 1e-2
     """Adam learning rate of log(alpha); ``alpha_updates`` steps per iteration."""
     alpha_updates: int = 5

@@ -24,12 +24,13 @@ from pathlib import Path
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-#: PPO settings of every benchmark run (the expert's learning rate and epochs, 4 envs; a small,
-#: fast-adapting alpha so the entropy bonus never outweighs a learned reward).
-PPO = {"n_envs": 4, "n_steps": 512, "minibatch": 64, "epochs": 10, "lr": 3e-4, "init_alpha": 1e-3, "alpha_lr": 1e-2}
+#: PPO settings of every benchmark run: SPEC section 3 (lr 1e-4, 5 epochs) on 4 envs x 512 steps,
+#: minibatch 64; a small, fast-adapting alpha so the entropy bonus never outweighs a learned reward.
+#: results/ also has runs with ``--ppo lr=3e-4 --ppo epochs=10`` (the expert's settings).
+PPO = {"n_envs": 4, "n_steps": 512, "minibatch": 64, "epochs": 5, "lr": 1e-4, "init_alpha": 1e-3, "alpha_lr": 1e-2}
 #: Per-algorithm changes to PPO. The RL oracle is an upper reference, not an imitation method: it
 #: is trained like the expert, with return-based reward scaling (the env reward is ~3 per step,
-#: and the unscaled returns slow its critic down; results/hopper/README.md).
+#: and the unscaled returns slow its critic down: results/superseded/hopper_v2).
 PPO_BY_ALGO = {"rl": {"normalize_reward": True}}
 #: Per-algorithm settings used in the benchmark (everything else: the Params defaults).
 PARAMS = {"ailo": {"advisor-lr": 1e-3}}
@@ -62,7 +63,7 @@ def run_one(job: dict) -> dict:
     return m
 
 
-def main() -> None:
+def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--task", default="hopper")
     ap.add_argument("--algos", nargs="+", default=["ailo", "gaifo", "vail", "bco", "i2l", "rl"])
@@ -83,7 +84,11 @@ def main() -> None:
                          "(repeatable), e.g. --ppo lr=1e-4 --ppo rl.normalize-reward=false")
     ap.add_argument("--param", action="append", default=[], metavar="ALGO.KEY=VALUE",
                     help="override one algorithm setting (repeatable), e.g. --param ailo.advisor-lr=3e-4")
-    args = ap.parse_args()
+    return ap
+
+
+def make_jobs(args: argparse.Namespace, ap: argparse.ArgumentParser) -> list[dict]:
+    """One job per (mismatch, algorithm, seed), with its PPO and algorithm settings resolved."""
     ppo = {a: {**PPO, **PPO_BY_ALGO.get(a, {})} for a in args.algos}
     params = {a: dict(PARAMS.get(a, {})) for a in args.algos}
     for item in args.ppo:
@@ -109,6 +114,13 @@ def main() -> None:
              "out": str(args.runs / f"{a}-{mm}-s{s}")}
             for mm in args.mismatches for a in args.algos for s in args.seeds]
     jobs.sort(key=lambda j: -j["steps"])  # longest first, so the pool ends together
+    return jobs
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = parser()
+    args = ap.parse_args(argv)
+    jobs = make_jobs(args, ap)
     results = []
     if args.backend == "ray":
         import ray
@@ -129,9 +141,10 @@ def main() -> None:
         from stages.report import report
 
         report([j["out"] for j in jobs], args.report, title=f"{args.task}: {', '.join(args.algos)}")
-        cmd = " ".join(["python", "bench/benchmark.py", *sys.argv[1:]])
-        (args.report / "COMMAND.md").write_text(f"```\n{cmd}\n```\n\nPPO: {json.dumps(ppo)}\n\n"
-                                                f"Algorithm settings: {json.dumps(params)}\n")
+        cmd = " ".join(["python", "bench/benchmark.py", *(sys.argv[1:] if argv is None else argv)])
+        (args.report / "COMMAND.md").write_text(f"```\n{cmd}\n```\n\nPPO per algorithm: "
+                                                f"{json.dumps({j['algo']: j['ppo'] for j in jobs})}\n\n"
+                                                f"Algorithm settings: {json.dumps({j['algo']: j['params'] for j in jobs})}\n")
 
 
 if __name__ == "__main__":

@@ -102,6 +102,30 @@ def test_applied_action_is_gradient_matches_the_clipped_bandit_gradient():
     assert 0.05 < stats["is_ess"] < 1.0
 
 
+def test_advisor_without_baseline_stays_on_the_data_and_with_it_collapses():
+    # behaviour N(0, 1), reward exp(-(a - 0.5)^2), advisor N(mu, sigma) fit by Eq. 5 with self-normalized weights
+    rng = np.random.default_rng(0)
+    a = torch.as_tensor(rng.standard_normal(2000), dtype=torch.float32)
+    logp_beh = -0.5 * a**2 - 0.5 * float(np.log(2 * np.pi))
+    r = torch.exp(-(a - 0.5) ** 2)
+    out = {}
+    for baseline in (False, True):
+        mu, log_std = torch.zeros((), requires_grad=True), torch.zeros((), requires_grad=True)
+        opt = torch.optim.Adam([mu, log_std], lr=1e-2)
+        for _ in range(1000):
+            logp = torch.distributions.Normal(mu, log_std.exp()).log_prob(a)
+            loss, stats = advisor_surrogate(logp, logp_beh, torch.zeros(len(a)), r, "self-normalized", 10.0, baseline)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            with torch.no_grad():
+                log_std.clamp_(min=-2.5)
+        out[baseline] = (float(mu.detach()), float(log_std.detach()), stats["is_log_w_mean"])
+    mu, log_std, log_w = out[False]
+    assert 0.3 < mu < 0.7 and log_std > -2.0 and log_w > -20     # on the reward's peak, still overlapping
+    assert out[True][1] == pytest.approx(-2.5) and out[True][2] < -50   # the baseline drives sigma to the floor
+
+
 def test_importance_weights_self_normalize_and_report_ess():
     c, ess = importance_weights(torch.zeros(10), "self-normalized", 10.0)
     assert float(c.sum()) == pytest.approx(1.0) and ess == pytest.approx(1.0)

@@ -14,6 +14,7 @@ checkpoint).
 from __future__ import annotations
 
 import argparse
+import fcntl
 import json
 import os
 import sys
@@ -50,11 +51,27 @@ def run_one(job: dict) -> dict:
     import torch
 
     torch.set_num_threads(1)
+    out = Path(job["out"])
+    out.mkdir(parents=True, exist_ok=True)
+    # several benchmark processes may share a runs folder: a run is done by whoever locks it first
+    # (the lock goes with the process, so a killed run is free to resume)
+    lock = open(out / ".bench.lock", "w")
+    try:
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        lock.close()
+        return {"skipped": "running in another benchmark process"}
+    try:
+        if (out / "metrics.json").exists():
+            return json.loads((out / "metrics.json").read_text())
+        return _train(job, out)
+    finally:
+        lock.close()
+
+
+def _train(job: dict, out: Path) -> dict:
     from stages.train import train
 
-    out = Path(job["out"])
-    if (out / "metrics.json").exists():
-        return json.loads((out / "metrics.json").read_text())
     t = time.time()
     m = train(job["algo"], job["task"], job["mismatch"], out, demos=job["demos"], red=job["red"], steps=job["steps"],
               seed=job["seed"], ppo=job["ppo"], params=job["params"], eval_every=job["eval_every"],
@@ -134,6 +151,9 @@ def main(argv: list[str] | None = None) -> None:
             for f in as_completed(futures):
                 j = futures[f]
                 m = f.result()
+                if "skipped" in m:
+                    print(f"{j['algo']:6s} {j['mismatch']:6s} seed {j['seed']}: {m['skipped']}", flush=True)
+                    continue
                 print(f"{j['algo']:6s} {j['mismatch']:6s} seed {j['seed']}: eval normalized "
                       f"{m.get('final_eval_normalized', float('nan')):.3f}", flush=True)
                 results.append(m)

@@ -31,3 +31,17 @@ def test_benchmark_rejects_malformed_overrides(bad):
     with pytest.raises(SystemExit) as e:
         _jobs("--algos", "ailo", *bad)
     assert e.value.code == 2
+
+
+def test_a_run_locked_by_another_benchmark_process_is_skipped_and_a_finished_one_is_read(tmp_path):
+    import fcntl
+    import json
+
+    job = _jobs("--algos", "rl", "--mismatches", "heavy", "--runs", str(tmp_path))[0]
+    out = Path(job["out"])
+    out.mkdir(parents=True)
+    (out / "metrics.json").write_text(json.dumps({"final_eval_normalized": 0.5}))
+    with open(out / ".bench.lock", "w") as held:
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        assert "skipped" in benchmark.run_one(job)                  # nothing trained, nothing written
+    assert benchmark.run_one(job) == {"final_eval_normalized": 0.5}  # the lock went with its holder

@@ -17,33 +17,33 @@ loop has rolled out the learner ``pi`` in the l-MDP (``tau``):
    ``w = D'(s)/(1-D'(s)) * pi~(a|s)/pi(a|s)`` (:func:`advisor_surrogate`).
 
 Importance weights (SPEC: "say which"): by default *self-normalized* (they sum to 1), after
-truncating each raw weight at ``median * is_clip`` (a truncated estimator: with 100 expert states
-the state classifier's ratio spans many orders of magnitude, and truncation at a multiple of the
-*mean* still lets one weight take the whole batch), and no baseline. Weights are never raised: an earlier version also clipped them from
-below at ``median / is_clip``, which gave samples the advisor would never draw a tenth of a typical
-weight -- and their score ``d log pi~ / d theta`` is huge -- so they steered the advisor (its mean
-ran off past the action bounds and the ESS sat at the 0.51 that a half-high, half-low clip gives).
+truncating each raw weight at ``median * is_clip``: with 100 expert states the state classifier's
+ratio spans many orders of magnitude, and truncation at a multiple of the *mean* still lets one
+weight take the whole batch. ``is_weights=clipped`` (raw weights capped at ``is_clip``, averaged
+over n) and ``plain`` (unbiased, unbounded variance) are the alternatives. The effective sample
+size ``(sum w)^2 / sum w^2`` is logged as a fraction of n. Weights are never raised: an earlier
+version also clipped them from below at ``median / is_clip``, which gave samples the advisor would
+never draw a tenth of a typical weight -- and their score ``d log pi~ / d theta`` is huge -- so
+they steered the advisor.
 
 Baseline (SPEC: "subtract a baseline"): available as ``baseline=True`` (the self-normalized
 estimate of ``E[r_RED]``), off by default. On-policy, ``E[b grad log pi~] = 0``; with
 self-normalized weights on the learner's samples, ``sum_i c_i grad log pi~(a_i|s_i)`` is the
 gradient of the weighted log-likelihood of those samples, so subtracting ``b`` pushes the advisor
-away from every sample by ``b`` at every step. On Hopper that push moved the advisor's mean
-steadily off the learner's actions (``is_log_w_mean`` fell to -3e5 within 300k steps) and drove
-its log-std to the floor. Without the baseline every term pulls toward a learner action, weighted
-by ``c_i * r_RED(s_i, s'_i)``: an importance-weighted, RED-weighted regression onto the learner's
-best transitions, which stays inside the data. ``is_weights=clipped`` (raw weights
-capped at ``is_clip``, averaged over n) and ``plain`` (unbiased, unbounded variance) are the
-alternatives. The effective sample size ``(sum w)^2 / sum w^2`` is logged as a fraction of n.
+away from every sample by ``b`` at every step, and a Gaussian advisor's std shrinks from both
+sides. On Hopper that drove its log-std to the floor and its mean off the learner's actions
+(``is_log_w_mean`` -3e5 within 300k steps). Without the baseline every term pulls toward a
+learner action, weighted by ``c_i * r_RED(s_i, s'_i)``: an importance-weighted, RED-weighted
+regression onto the learner's best transitions, which stays inside the data.
 
 Action space of the ratio and of the score function (``is_actions``): the env clips actions to its
 bounds, so the transitions -- all Eq. 5 rewards -- depend only on the applied action
 ``clip(a)``. By default both ``pi~`` and ``pi`` are scored as distributions over the applied action
 (the clipped Gaussian: tail mass at a bound, density inside). With the raw Gaussian densities
 instead, nothing holds the advisor's mean inside the bounds (past them every action has the same
-effect), it drifted to |mean| ~ 130 on Hopper with the log-std at its floor, and the log-ratios of
-the learner's samples reached -1e6: the weights then carried no information (ESS pinned at ~0.5
-by the clipping alone) and the advisor acted bang-bang.
+effect): it drifted to |mean| ~ 130 on Hopper with the log-std at its floor, the log-ratios of the
+learner's samples reached -1e6, the weights carried no information (ESS pinned at the 0.51 that
+a half-high, half-low clip gives) and the advisor acted bang-bang (closed-loop return ~0.01).
 """
 
 from __future__ import annotations

@@ -130,11 +130,14 @@ class GaussianPolicy(Policy):
     def _log_std(self) -> torch.Tensor:
         return self.log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
 
-    def log_prob(self, obs, act):
-        mean = self.body(obs)
-        log_std = self._log_std()
+    @staticmethod
+    def _log_density(act, mean, log_std):
+        """Per-dimension Gaussian log-density of ``act``."""
         z = (act - mean) / log_std.exp()
-        return (-0.5 * z.pow(2) - log_std - 0.5 * _LOG_2PI).sum(-1)
+        return -0.5 * z.pow(2) - log_std - 0.5 * _LOG_2PI
+
+    def log_prob(self, obs, act):
+        return self._log_density(act, self.body(obs), self._log_std()).sum(-1)
 
     def log_prob_applied(self, obs, act, low=None, high=None):
         """log-probability of ``clip(a, low, high)`` under the clipped Gaussian (Fujita & Maeda 2018).
@@ -152,9 +155,7 @@ class GaussianPolicy(Policy):
         mean = self.body(obs)
         log_std = self._log_std()
         std = log_std.exp()
-        a = torch.minimum(torch.maximum(act, low), high)
-        z = (a - mean) / std
-        inside = -0.5 * z.pow(2) - log_std - 0.5 * _LOG_2PI
+        inside = self._log_density(torch.minimum(torch.maximum(act, low), high), mean, log_std)
         below = torch.special.log_ndtr((low - mean) / std)
         above = torch.special.log_ndtr((mean - high) / std)
         out = torch.where(act <= low, below, torch.where(act >= high, above, inside))

@@ -37,14 +37,14 @@ PPO_BY_ALGO = {"rl": {"normalize_reward": True}}
 PARAMS = {"ailo": {"advisor-lr": 1e-3}}
 
 
-def _value(text: str):
-    """A command-line value as int, float, bool or string (the stages coerce it to the field's type)."""
-    for cast in (int, float):
-        try:
-            return cast(text)
-        except ValueError:
-            pass
-    return {"true": True, "false": False}.get(text.lower(), text)
+def _typed(cls: type, overrides: dict) -> dict:
+    """``overrides`` (strings from the command line, or values) coerced to the types of ``cls``'s
+    fields, by the same parser the stages use (:func:`ailo.algorithms.build_params`); raises
+    :class:`ailo.errors.AiloError` on an unknown key or a malformed value."""
+    from ailo.algorithms import build_params
+
+    built = build_params(cls, overrides)
+    return {key: getattr(built, key.replace("-", "_")) for key in overrides}
 
 
 def run_one(job: dict) -> dict:
@@ -114,13 +114,22 @@ def make_jobs(args: argparse.Namespace, ap: argparse.ArgumentParser) -> list[dic
         if not sep or (dot and algo not in ppo):
             ap.error(f"--ppo {item!r}: expected [ALGO.]KEY=VALUE with ALGO one of {', '.join(args.algos)}")
         for a in ([algo] if dot else args.algos):
-            ppo[a][name.replace("-", "_")] = _value(val)
+            ppo[a][name.replace("-", "_")] = val
     for item in args.param:
         scoped, sep, val = item.partition("=")
         algo, dot, key = scoped.partition(".")
         if not (sep and dot) or algo not in params:
             ap.error(f"--param {item!r}: expected ALGO.KEY=VALUE with ALGO one of {', '.join(args.algos)}")
-        params[algo][key] = _value(val)
+        params[algo][key] = val
+    from ailo.algorithms import get_algorithm
+    from ailo.errors import AiloError
+    from ailo.ppo import PPOConfig
+
+    try:
+        ppo = {a: _typed(PPOConfig, v) for a, v in ppo.items()}
+        params = {a: _typed(get_algorithm(a).Params, v) for a, v in params.items()}
+    except AiloError as e:
+        ap.error(str(e))
 
     def steps(algo: str) -> int:
         return args.steps if algo == "ailo" or args.baseline_steps is None else args.baseline_steps
@@ -162,9 +171,11 @@ def main(argv: list[str] | None = None) -> None:
 
         report([j["out"] for j in jobs], args.report, title=f"{args.task}: {', '.join(args.algos)}")
         cmd = " ".join(["python", "bench/benchmark.py", *(sys.argv[1:] if argv is None else argv)])
-        (args.report / "COMMAND.md").write_text(f"```\n{cmd}\n```\n\nPPO per algorithm: "
-                                                f"{json.dumps({j['algo']: j['ppo'] for j in jobs})}\n\n"
-                                                f"Algorithm settings: {json.dumps({j['algo']: j['params'] for j in jobs})}\n")
+        from ailo.checkpoint import atomic_write
+
+        with atomic_write(args.report / "COMMAND.md") as tmp:
+            tmp.write_text(f"```\n{cmd}\n```\n\nPPO per algorithm: {json.dumps({j['algo']: j['ppo'] for j in jobs})}\n\n"
+                           f"Algorithm settings: {json.dumps({j['algo']: j['params'] for j in jobs})}\n")
 
 
 if __name__ == "__main__":

@@ -124,7 +124,8 @@ def report(runs: list[str | Path], out: str | Path, title: str = "ailo report") 
 
         for t, mm in settings:
             fig, ax = plt.subplots(figsize=(6, 4))
-            for a in algos:
+            for i, a in enumerate(algos):
+                colour = plt.get_cmap("tab10")(i % 10)   # one colour per algorithm; AILO's advisor dotted in it
                 g = groups.get((t, mm, a))
                 if not g:
                     continue
@@ -136,9 +137,9 @@ def report(runs: list[str | Path], out: str | Path, title: str = "ailo report") 
                     n = min(len(c[0]) for c in curves)
                     x = curves[0][0][:n]
                     ys = np.stack([c[1][:n] for c in curves])
-                    line, = ax.plot(x, ys.mean(0), style, label=label)
+                    ax.plot(x, ys.mean(0), style, color=colour, label=label)
                     if len(curves) > 1:
-                        ax.fill_between(x, ys.min(0), ys.max(0), alpha=0.2, color=line.get_color())
+                        ax.fill_between(x, ys.min(0), ys.max(0), alpha=0.2 if style == "-" else 0.08, color=colour)
             ax.set_xlabel("env steps (l-MDP)")
             ax.set_ylabel("normalized return (evaluation)")
             ax.set_title(f"{t} ({mm})")

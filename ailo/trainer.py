@@ -135,6 +135,7 @@ class Trainer:
         """One iteration of Algorithm 1's skeleton; returns its metric row."""
         cfg = self.cfg
         t0 = time.perf_counter()
+        self.algo.anneal(self.iteration / cfg.iterations)
         batch = collect(self.vec, self.ppo.policy, self.ppo.normalize, cfg.ppo.n_steps, self.rng)
         t_roll = time.perf_counter() - t0
         metrics = dict(self.algo.update_models(batch))

@@ -212,6 +212,36 @@ def test_seeded_ailo_run_repeats_exactly_and_resumes_exactly(tmp_path, hopper_de
         assert key in row and np.isfinite(row[key]), key
 
 
+def test_lr_anneal_decays_every_own_optimizer_on_ppos_schedule_and_resumes_exactly(tmp_path, hopper_demos_and_red):
+    demos, red = hopper_demos_and_red
+
+    def cfg():
+        c = _tiny_ailo()
+        c.algo_params = {"lr-anneal": True, "advisor-lr": 1e-3}
+        return c
+
+    a = Trainer(cfg(), demos, red)
+    lrs = []
+    for _ in range(3):
+        a.step()
+        lrs.append([g["lr"] for opt, _ in a.algo.optimizers() for g in opt.param_groups])
+    # set before each iteration to base * (1 - i / 3): f and D' at disc-lr, the advisor at advisor-lr
+    np.testing.assert_allclose(lrs, [[1e-4 * f, 1e-4 * f, 1e-3 * f] for f in (1.0, 2 / 3, 1 / 3)], rtol=1e-12)
+    b = Trainer(cfg(), demos, red)
+    b.step()
+    b.save_checkpoint(tmp_path / "ck")
+    c = Trainer(cfg(), demos, red)
+    c.resume(tmp_path / "ck")
+    c.run()
+    same_rows(a.rows, c.rows)
+    plain = _tiny_ailo()
+    plain.algo_params = {"advisor-lr": 1e-3}
+    u = Trainer(plain, demos, red)
+    u.run()
+    assert u.rows[0]["f_loss"] == a.rows[0]["f_loss"]       # iteration 1 runs at the base rates
+    assert u.rows[2]["f_loss"] != a.rows[2]["f_loss"]       # later ones do not
+
+
 def test_learner_visits_the_expert_states_in_the_grid_world(tmp_path):
     """Joint AILO in the l-MDP without diagonal moves: the learner walks the expert's diagonal."""
     demos = _grid_demos()

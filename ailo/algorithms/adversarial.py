@@ -37,6 +37,10 @@ class DiscParams:
     """Weight of the R1 gradient penalty on the real samples (as gp_coef / 2 * E||grad||^2)."""
     reward_form: str = "gail"
     """Learner reward from the discriminator's logit: gail (softplus), airl (logit) or logd."""
+    lr_anneal: bool = False
+    """Decay the learning rates of the algorithm's own networks (discriminators, AILO's advisor,
+    I2L's critic) linearly to 0 over the run, on the schedule of PPO's ``lr_anneal``: the reward
+    stops moving when the learner does."""
 
     def check(self) -> None:
         if self.reward_form not in REWARD_FORMS:

@@ -256,6 +256,9 @@ class AILO(Algorithm):
     def extra_policies(self) -> dict:
         return {"advisor": (self.advisor, self.norm)}
 
+    def optimizers(self) -> list:
+        return [(self.f_opt, self.p.disc_lr), (self.d_state_opt, self.p.disc_lr), (self.advisor_opt, self.p.advisor_lr)]
+
     # -- state ----------------------------------------------------------------------------------
     def state_dict(self) -> dict:
         return {"advisor": self.advisor.state_dict(), "advisor_opt": self.advisor_opt.state_dict(),

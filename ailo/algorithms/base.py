@@ -70,6 +70,24 @@ class Algorithm:
     def after_policy(self, batch: Batch) -> dict:
         return {}
 
+    def optimizers(self) -> list:
+        """``[(optimizer, base_lr), ...]`` of the algorithm's own networks (not PPO's): what
+        :meth:`anneal` scales when the algorithm's params set ``lr_anneal``."""
+        return []
+
+    def anneal(self, progress: float) -> None:
+        """Set every own optimizer's lr to ``base_lr * (1 - progress)`` if ``self.p.lr_anneal``.
+
+        Called by the trainer before each iteration with ``progress = iteration / iterations``
+        (the schedule of PPO's ``lr_anneal``), so it depends only on the iteration counter and a
+        resumed run follows the same schedule.
+        """
+        if getattr(self.p, "lr_anneal", False):
+            frac = max(0.0, 1.0 - progress)
+            for opt, lr in self.optimizers():
+                for g in opt.param_groups:
+                    g["lr"] = lr * frac
+
     def extra_policies(self) -> dict:
         """Other policies to evaluate in the l-MDP for reporting, as ``{name: (policy, RunningNorm)}``."""
         return {}

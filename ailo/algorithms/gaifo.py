@@ -66,6 +66,9 @@ class GAIfO(Algorithm):
                             batch)
 
     # -- state ----------------------------------------------------------------------------------
+    def optimizers(self) -> list:
+        return [(self.d_opt, self.p.disc_lr)]
+
     def state_dict(self) -> dict:
         return {"d": self.d.state_dict(), "d_opt": self.d_opt.state_dict()}
 

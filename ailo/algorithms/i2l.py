@@ -229,6 +229,9 @@ class I2L(Algorithm):
     def reward(self, batch: Batch) -> np.ndarray:
         return batch_reward(self.d.logits(batch.flat("obs"), batch.flat("act")), self.p.reward_form, batch)
 
+    def optimizers(self) -> list:
+        return [(self.critic_opt, self.p.critic_lr), (self.d_opt, self.p.disc_lr)]
+
     # -- state ----------------------------------------------------------------------------------
     def state_dict(self) -> dict:
         return {"critic": self.critic.state_dict(), "critic_opt": self.critic_opt.state_dict(),

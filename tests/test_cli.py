@@ -145,3 +145,22 @@ def test_report_averages_seeds_and_the_last_evaluations(tmp_path):
     assert float(table[0]["eval_normalized_mean"]) == pytest.approx(0.8)
     assert float(table[0]["eval_normalized_last5_mean"]) == pytest.approx(0.3)
     assert "0.80 ± 0.20" in (tmp_path / "rep" / "report.md").read_text()
+
+
+def test_reward_probe_scores_the_learner_and_reference_policies_with_a_runs_reward_nets(pipeline):
+    d, tiny = pipeline
+    ailo("train", "--algo", "ailo", "--task", "hopper", "--mismatch", "heavy", "--demos", d / "demos.h5",
+         "--red", d / "red", "--out", d / "probe_run", "--steps", "256", "--eval-every", "0",
+         "--final-eval-episodes", "1", *tiny, cwd=d)
+    env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": "1"}
+    cmd = [sys.executable, str(ROOT / "bench" / "reward_probe.py")]
+    p = subprocess.run([*cmd, d / "probe_run", "--policy", f"expert={d / 'expert' / 'policy'}", "--episodes", "2",
+                        "--out", d / "probe.json"], cwd=d, env=env, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-2000:]
+    rows = json.loads((d / "probe.json").read_text())["rows"]
+    assert set(rows) == {"learner (mean action)", "learner (sampled)", "advisor (mean action)", "expert"}
+    for r in rows.values():
+        assert 1 <= r["length"] <= 1000 and r["episodes"] == 2
+        assert r["reward_per_step"] > 0 and 0 <= r["red_per_step"] <= 1      # gail reward: softplus > 0
+    bad = subprocess.run([*cmd, d / "expert"], cwd=d, env=env, capture_output=True, text=True, timeout=600)
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr and bad.stderr.startswith("error:")

@@ -63,7 +63,9 @@ stages:
       --red data/red --out data/runs/${item.algo}-${item.mismatch} --steps ${train.steps} --seed ${seed}
       --n-envs ${train.n_envs} --n-steps ${train.n_steps} --minibatch ${train.minibatch}
       --epochs ${train.epochs} --lr ${train.lr} --ppo init-alpha=${train.init_alpha}
-      --ppo alpha-lr=${train.alpha_lr} --param ailo.advisor-lr=${train.advisor_lr}
+      --ppo alpha-lr=${train.alpha_lr} --ppo lr-anneal=${train.lr_anneal}
+      --ppo normalize-reward=${train.normalize_reward} --param ailo.advisor-lr=${train.advisor_lr}
+      --param ailo.lr-anneal=${train.models_lr_anneal}
       --eval-every ${train.eval_every} --no-progress
     deps:
       - stages/train.py

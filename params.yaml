@@ -32,4 +32,7 @@ train:
   init_alpha: 0.001      # small, fast-adapting entropy coefficient (the defaults; results/superseded/hopper_v1: why)
   alpha_lr: 0.01
   advisor_lr: 0.001
+  lr_anneal: true        # PPO's lr decays linearly to 0 over the run ...
+  normalize_reward: true # ... its reward is scaled by the running return std ...
+  models_lr_anneal: true # ... and so do the lrs of AILO's f_omega, D' and advisor (results/hopper_ailo_anneal)
   eval_every: 5

@@ -98,6 +98,8 @@ def main(argv: list[str] | None = None) -> dict:
     from ailo.trainer import Trainer, TrainConfig
 
     try:
+        if not (args.run / "config.json").is_file():
+            raise AiloError(f"{args.run} has no config.json: pass the --out folder of an `ailo train --algo ailo` run")
         conf = json.loads((args.run / "config.json").read_text())
         cfg = TrainConfig.from_dict(conf["train"])
         if cfg.algo != "ailo":

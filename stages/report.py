@@ -2,8 +2,8 @@
 
 Input: run folders written by ``ailo train`` (each with ``metrics.json`` and ``curve.csv``).
 Output folder (other files in it are left alone; each output file is replaced atomically):
-``report.md`` / ``table.csv`` (final normalized returns per task, mismatch and
-algorithm, mean +- std over seeds), one ``curves_<task>_<mismatch>.png`` per setting (evaluation
+``report.md`` / ``table.csv`` (final normalized returns per task, mismatch, algorithm and
+variant, mean +- std over seeds), one ``curves_<task>_<mismatch>.png`` per setting (evaluation
 episodes with the mean action on separate seeds, mean and spread over seeds) and ``summary.json``.
 """
 
@@ -33,7 +33,39 @@ def _read_run(folder: Path) -> dict:
                         f"written by `ailo train`")
     metrics = json.loads(metrics_path.read_text())
     rows = list(csv.DictReader(io.StringIO(curve_path.read_text())))
-    return {"folder": str(folder), "metrics": metrics, "rows": rows}
+    return {"folder": str(folder), "metrics": metrics, "rows": rows, "settings": _settings(folder)}
+
+
+def _settings(folder: Path) -> dict:
+    """What a run was trained with, apart from its task, mismatch, algorithm and seed: its PPO
+    settings, step budget and algorithm settings (from ``config.json``; {} if there is none)."""
+    try:
+        conf = json.loads((folder / "config.json").read_text())
+    except (OSError, json.JSONDecodeError):
+        return {}
+    train = conf.get("train", {})
+    flat = {"steps": train.get("steps")}
+    flat.update({f"ppo.{k}": v for k, v in (train.get("ppo") or {}).items() if k != "env_workers"})  # no effect
+    flat.update({k.replace("_", "-"): v for k, v in (conf.get("algo_params") or {}).items()})
+    return {k: json.dumps(v) for k, v in flat.items()}
+
+
+def _variants(data: list[dict]) -> dict[str, str]:
+    """A label per run: the settings in which its variant differs from the other runs of its
+    (task, mismatch, algorithm); "" where all of them share one variant. Runs are averaged only
+    within one variant, so seeds are never mixed with a change of settings."""
+    by_algo: dict[tuple, list[dict]] = defaultdict(list)
+    for d in data:
+        m = d["metrics"]
+        by_algo[(m["task"], m["mismatch"], m["algo"])].append(d)
+    labels = {}
+    for ds in by_algo.values():
+        keys = sorted({k for d in ds for k in d["settings"]})
+        differ = [k for k in keys if len({d["settings"].get(k) for d in ds}) > 1]
+        for d in ds:
+            labels[d["folder"]] = ", ".join(f"{k}={json.loads(d['settings'][k]) if k in d['settings'] else '-'}"
+                                            for k in differ)
+    return labels
 
 
 def _series(rows: list[dict], key: str) -> tuple[np.ndarray, np.ndarray]:
@@ -64,12 +96,15 @@ def report(runs: list[str | Path], out: str | Path, title: str = "ailo report") 
     if not runs:
         raise AiloError("no runs given: pass the --out folders of `ailo train`")
     data = [_read_run(r) for r in runs]
+    labels = _variants(data)
     groups: dict[tuple, list[dict]] = defaultdict(list)
     for d in data:
         m = d["metrics"]
-        groups[(m["task"], m["mismatch"], m["algo"])].append(d)
+        name = m["algo"] + (f" ({labels[d['folder']]})" if labels[d["folder"]] else "")
+        groups[(m["task"], m["mismatch"], name)].append(d)
     settings = sorted({(t, mm) for t, mm, _ in groups})
-    algos = sorted({a for _, _, a in groups}, key=lambda a: (ALGO_ORDER.index(a) if a in ALGO_ORDER else 99, a))
+    algos = sorted({a for _, _, a in groups},
+                   key=lambda a: (ALGO_ORDER.index(a.split()[0]) if a.split()[0] in ALGO_ORDER else 99, a))
 
     table_rows = []
     for t, mm in settings:
@@ -92,7 +127,8 @@ def report(runs: list[str | Path], out: str | Path, title: str = "ailo report") 
           "`eval` = 10 separate episodes with the mean action on evaluation seeds at the end of training;",
           f"`last {LAST_K} evals` = the mean of each run's last {LAST_K} evaluations (the final one included);",
           "`train (last 10 it.)` = the stochastic training episodes of the last 10 iterations.",
-          "With several seeds: mean ± std over seeds.", "",
+          "With several seeds: mean ± std over seeds. Runs that differ in more than the seed are separate rows,",
+          "labelled with the settings that differ.", "",
           f"| task | mismatch | algo | seeds | env steps | eval normalized | last {LAST_K} evals | "
           "train normalized (last 10 it.) | advisor (eval) |",
           "|---|---|---|---|---|---|---|---|---|"]
@@ -101,7 +137,7 @@ def report(runs: list[str | Path], out: str | Path, title: str = "ailo report") 
     w.writerow(["task", "mismatch", "algo", "seeds", "env_steps", "eval_normalized_mean", "eval_normalized_std",
                 f"eval_normalized_last{LAST_K}_mean", "train_normalized_last10_mean", "advisor_normalized_mean"])
     for r in table_rows:
-        adv = _fmt([v for v in r["advisor_normalized"] if v is not None]) if r["algo"] == "ailo" else ""
+        adv = _fmt([v for v in r["advisor_normalized"] if v is not None]) if r["algo"].split()[0] == "ailo" else ""
         md.append(f"| {r['task']} | {r['mismatch']} | {r['algo']} | {r['seeds']} | {r['env_steps']:,} | "
                   f"{_fmt(r['eval_normalized'])} | {_fmt(r['eval_normalized_last'])} | "
                   f"{_fmt(r['train_normalized_last10'])} | {adv} |")

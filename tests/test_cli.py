@@ -123,8 +123,12 @@ def test_report_writes_table_and_curves_and_keeps_other_files(pipeline, tmp_path
     assert (out / "curves_hopper_heavy-2.png").stat().st_size > 1000 and (out / "table.csv").exists()
 
 
-def _fake_run(folder: Path, seed: int, evals: list[float]) -> Path:
+def _fake_run(folder: Path, seed: int, evals: list[float], lr: float | None = None) -> Path:
     folder.mkdir(parents=True)
+    if lr is not None:
+        (folder / "config.json").write_text(json.dumps({
+            "train": {"steps": 7000, "seed": seed, "ppo": {"lr": lr, "env_workers": seed + 1}},
+            "algo_params": {"gp_coef": 10.0}}))
     rows = ["iteration,env_steps,eval_normalized"] + [f"{i},{1000 * (i + 1)},{v}" for i, v in enumerate(evals)]
     (folder / "curve.csv").write_text("\n".join(rows) + "\n")
     (folder / "metrics.json").write_text(json.dumps({
@@ -145,6 +149,19 @@ def test_report_averages_seeds_and_the_last_evaluations(tmp_path):
     assert float(table[0]["eval_normalized_mean"]) == pytest.approx(0.8)
     assert float(table[0]["eval_normalized_last5_mean"]) == pytest.approx(0.3)
     assert "0.80 ± 0.20" in (tmp_path / "rep" / "report.md").read_text()
+
+
+def test_report_never_averages_runs_whose_settings_differ_by_more_than_the_seed(tmp_path):
+    from stages.report import report
+
+    a = _fake_run(tmp_path / "a", 0, [0.2], lr=1e-4)
+    b = _fake_run(tmp_path / "b", 1, [0.4], lr=1e-4)   # another seed (and env_workers, which changes nothing)
+    c = _fake_run(tmp_path / "c", 0, [0.9], lr=3e-4)
+    rows = {r["algo"]: r for r in report([a, b, c], tmp_path / "rep")["rows"]}
+    assert set(rows) == {"gaifo (ppo.lr=0.0001)", "gaifo (ppo.lr=0.0003)"}
+    assert rows["gaifo (ppo.lr=0.0001)"]["seeds"] == 2 and rows["gaifo (ppo.lr=0.0003)"]["eval_normalized"] == [0.9]
+    (row,) = report([a, b], tmp_path / "rep2")["rows"]    # one variant: no label
+    assert row["algo"] == "gaifo" and row["seeds"] == 2
 
 
 def test_reward_probe_scores_the_learner_and_reference_policies_with_a_runs_reward_nets(pipeline):

@@ -63,8 +63,7 @@ def _variants(data: list[dict]) -> dict[str, str]:
         keys = sorted({k for d in ds for k in d["settings"]})
         differ = [k for k in keys if len({d["settings"].get(k) for d in ds}) > 1]
         for d in ds:
-            labels[d["folder"]] = ", ".join(f"{k}={json.loads(d['settings'][k]) if k in d['settings'] else '-'}"
-                                            for k in differ)
+            labels[d["folder"]] = ", ".join(f"{k}={d['settings'].get(k, '-')}" for k in differ)
     return labels
 
 

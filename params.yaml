@@ -34,5 +34,5 @@ train:
   advisor_lr: 0.001
   lr_anneal: true        # PPO's lr decays linearly to 0 over the run ...
   normalize_reward: true # ... its reward is scaled by the running return std ...
-  models_lr_anneal: true # ... and so do the lrs of AILO's f_omega, D' and advisor (results/hopper_ailo_anneal)
+  models_lr_anneal: true # ... and so do the lrs of AILO's f_omega, D' and advisor (results/hopper_anneal)
   eval_every: 5

@@ -319,6 +319,19 @@ def test_seeded_runs_repeat_exactly_and_resume_after_kill_is_identical(algo, hop
         assert torch.equal(second.ppo.policy.state_dict()[k], v)
 
 
+@pytest.mark.parametrize("algo, n_opts", [("gaifo", 1), ("vail", 1), ("i2l", 2)])
+def test_lr_anneal_decays_every_network_of_a_baseline(algo, n_opts, hopper_demos):
+    cfg = tiny(algo, iterations=4)
+    cfg.algo_params = {**cfg.algo_params, "lr-anneal": True}
+    tr = Trainer(cfg, demos=hopper_demos)
+    opts = tr.algo.optimizers()
+    assert len(opts) == n_opts
+    for i in range(3):
+        tr.step()
+        for opt, lr in opts:
+            assert opt.param_groups[0]["lr"] == pytest.approx(lr * (1 - i / 4))
+
+
 @pytest.mark.parametrize("algo", ALGOS)
 def test_runs_on_the_discrete_grid_world(algo, grid_demos):
     tr = Trainer(tiny(algo, task="grid", mismatch="nodiag", iterations=2), demos=grid_demos)

@@ -65,10 +65,10 @@ class GAIfO(Algorithm):
         return batch_reward(self.d.logits(batch.flat("obs"), s_next=batch.flat("next_obs")), self.p.reward_form,
                             batch)
 
-    # -- state ----------------------------------------------------------------------------------
     def optimizers(self) -> list:
         return [(self.d_opt, self.p.disc_lr)]
 
+    # -- state ----------------------------------------------------------------------------------
     def state_dict(self) -> dict:
         return {"d": self.d.state_dict(), "d_opt": self.d_opt.state_dict()}
 

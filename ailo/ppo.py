@@ -83,6 +83,13 @@ class PPOConfig:
             raise ValueError(f"minibatch {self.minibatch} exceeds the rollout size {self.batch_size}")
 
 
+def linear_decay(opt: torch.optim.Optimizer, base_lr: float, progress: float) -> None:
+    """Set ``opt``'s lr to ``base_lr * (1 - progress)`` (0 past the end): the ``lr_anneal``
+    schedule of PPO and of the algorithms' own networks."""
+    for g in opt.param_groups:
+        g["lr"] = base_lr * max(1.0 - progress, 0.0)
+
+
 class MaxEntPPO:
     """Policy, critic, normalizer and entropy coefficient, with their optimizers."""
 
@@ -143,9 +150,7 @@ class MaxEntPPO:
         ret_t = torch.as_tensor(ret.reshape(-1), dtype=torch.float32)
 
         if cfg.lr_anneal:
-            frac = 1.0 - self.iteration / self.total_iterations
-            for g in self.opt.param_groups:
-                g["lr"] = cfg.lr * max(frac, 0.0)
+            linear_decay(self.opt, cfg.lr, self.iteration / self.total_iterations)
 
         n = T * N
         adv_t = (adv_t - adv_t.mean()) / (adv_t.std() + 1e-8)

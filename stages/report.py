@@ -97,13 +97,14 @@ def report(runs: list[str | Path], out: str | Path, title: str = "ailo report") 
     data = [_read_run(r) for r in runs]
     labels = _variants(data)
     groups: dict[tuple, list[dict]] = defaultdict(list)
+    base: dict[str, str] = {}   # row name ("ailo" or "ailo (<differing settings>)") -> algorithm
     for d in data:
         m = d["metrics"]
         name = m["algo"] + (f" ({labels[d['folder']]})" if labels[d["folder"]] else "")
+        base[name] = m["algo"]
         groups[(m["task"], m["mismatch"], name)].append(d)
     settings = sorted({(t, mm) for t, mm, _ in groups})
-    algos = sorted({a for _, _, a in groups},
-                   key=lambda a: (ALGO_ORDER.index(a.split()[0]) if a.split()[0] in ALGO_ORDER else 99, a))
+    algos = sorted(base, key=lambda a: (ALGO_ORDER.index(base[a]) if base[a] in ALGO_ORDER else 99, a))
 
     table_rows = []
     for t, mm in settings:
@@ -136,7 +137,7 @@ def report(runs: list[str | Path], out: str | Path, title: str = "ailo report") 
     w.writerow(["task", "mismatch", "algo", "seeds", "env_steps", "eval_normalized_mean", "eval_normalized_std",
                 f"eval_normalized_last{LAST_K}_mean", "train_normalized_last10_mean", "advisor_normalized_mean"])
     for r in table_rows:
-        adv = _fmt([v for v in r["advisor_normalized"] if v is not None]) if r["algo"].split()[0] == "ailo" else ""
+        adv = _fmt([v for v in r["advisor_normalized"] if v is not None]) if base[r["algo"]] == "ailo" else ""
         md.append(f"| {r['task']} | {r['mismatch']} | {r['algo']} | {r['seeds']} | {r['env_steps']:,} | "
                   f"{_fmt(r['eval_normalized'])} | {_fmt(r['eval_normalized_last'])} | "
                   f"{_fmt(r['train_normalized_last10'])} | {adv} |")

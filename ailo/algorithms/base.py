@@ -24,7 +24,7 @@ import torch
 
 from ailo.demos import Demos
 from ailo.errors import AiloError
-from ailo.ppo import MaxEntPPO
+from ailo.ppo import MaxEntPPO, linear_decay
 from ailo.rollout import Batch
 
 
@@ -83,10 +83,8 @@ class Algorithm:
         resumed run follows the same schedule.
         """
         if getattr(self.p, "lr_anneal", False):
-            frac = max(0.0, 1.0 - progress)
             for opt, lr in self.optimizers():
-                for g in opt.param_groups:
-                    g["lr"] = lr * frac
+                linear_decay(opt, lr, progress)
 
     def extra_policies(self) -> dict:
         """Other policies to evaluate in the l-MDP for reporting, as ``{name: (policy, RunningNorm)}``."""

@@ -92,7 +92,7 @@ class Demos:
         """
         norm = RunningNorm(self.obs_dim)
         norm.update(np.concatenate([self.observations, self.next_observations]).astype(np.float64))
-        norm.var = np.maximum(norm.var, min_std**2)
+        norm.floor_std(min_std)
         return norm
 
     def check_task(self, task: str, obs_dim: int | None = None) -> None:

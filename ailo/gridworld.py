@@ -91,6 +91,12 @@ class DiagonalExpert:
         self.env = GridWorld(size)
         self.obs_dim = 2 * (size - 1)
 
+    applied_differs = False
+
+    @staticmethod
+    def applied_np(raw):
+        return raw
+
     def act_np(self, obs: np.ndarray, rng=None):
         act = np.array([self.env.expert_action(o) for o in np.atleast_2d(obs)], dtype=np.int64)
         return act, np.zeros(len(act))

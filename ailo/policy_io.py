@@ -13,7 +13,9 @@ import numpy as np
 
 from ailo.checkpoint import load_state, save_state
 from ailo.errors import AiloError
-from ailo.nets import CategoricalPolicy, GaussianPolicy, Policy, RunningNorm
+from ailo.nets import CategoricalPolicy, GaussianPolicy, Policy, RunningNorm, SquashedGaussianPolicy
+
+POLICY_CLASSES = {"tanh": SquashedGaussianPolicy, "gaussian": GaussianPolicy}
 
 
 @dataclass
@@ -35,10 +37,13 @@ class LoadedPolicy:
 def save_policy(folder: str | Path, policy: Policy, obs_norm: RunningNorm | None, meta: dict) -> None:
     spec = {
         "discrete": policy.discrete,
+        "kind": policy.kind,
         "obs_dim": policy.obs_dim,
         "act_dim": getattr(policy, "n_actions", policy.act_dim),
         "hidden": [m.out_features for m in policy.body if hasattr(m, "out_features")][:-1],
     }
+    if not policy.discrete:
+        spec["low"], spec["high"] = [float(v) for v in policy.low], [float(v) for v in policy.high]
     state = {"spec": spec, "meta": meta, "weights": policy.state_dict(),
              "obs_norm": obs_norm.state_dict() if obs_norm is not None else None}
     save_state(folder, "policy", state, kind="policy")
@@ -52,10 +57,16 @@ def load_policy(folder: str | Path) -> LoadedPolicy:
     state = load_state(folder, "policy", kind="policy")
     try:
         spec = state["spec"]
-        cls = CategoricalPolicy if spec["discrete"] else GaussianPolicy
-        policy = cls(int(spec["obs_dim"]), int(spec["act_dim"]), tuple(spec["hidden"]))
+        kind = spec.get("kind", "categorical" if spec["discrete"] else "gaussian")
+        obs_dim, act_dim, hidden = int(spec["obs_dim"]), int(spec["act_dim"]), tuple(spec["hidden"])
+        if kind == "categorical":
+            policy = CategoricalPolicy(obs_dim, act_dim, hidden)
+        elif kind in POLICY_CLASSES:
+            policy = POLICY_CLASSES[kind](obs_dim, act_dim, hidden, low=spec.get("low"), high=spec.get("high"))
+        else:
+            raise KeyError(f"policy kind {kind!r}")
         policy.load_state_dict(state["weights"])
-    except (KeyError, RuntimeError, TypeError) as e:
+    except (KeyError, RuntimeError, TypeError, ValueError) as e:
         raise AiloError(f"{folder}: the saved policy does not match this ailo's networks "
                         f"({str(e).splitlines()[0][:80]}): re-train it with this version") from None
     policy.sync_numpy()

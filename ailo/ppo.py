@@ -28,7 +28,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from ailo.nets import RunningNorm, ValueNet, default_entropy_target, make_policy
+from ailo.nets import POLICY_KINDS, RunningNorm, ValueNet, default_entropy_target, make_policy
 from ailo.rollout import Batch, gae
 
 
@@ -60,6 +60,9 @@ class PPOConfig:
     """Stop an iteration's epochs once a minibatch's approx KL exceeds 1.5 x target_kl (None: never)."""
     hidden: tuple = (64, 64)
     """Hidden layers of policy and critic (tanh)."""
+    policy: str = "tanh"
+    """Continuous-action policy family: ``tanh`` (a Gaussian squashed into the action bounds, whose
+    entropy is the applied action's) or ``gaussian`` (clipped by the env; entropy of the raw sample)."""
     init_alpha: float = 1e-3
     """Initial entropy coefficient. Small: with a learned reward, a larger bonus can outweigh the
     reward and make the learner maximize entropy instead (results/superseded/hopper_v1)."""
@@ -79,6 +82,8 @@ class PPOConfig:
         for name in ("n_envs", "n_steps", "minibatch", "epochs"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be at least 1")
+        if self.policy not in POLICY_KINDS:
+            raise ValueError(f"unknown policy {self.policy!r}: use one of {', '.join(POLICY_KINDS)}")
         if self.minibatch > self.batch_size:
             raise ValueError(f"minibatch {self.minibatch} exceeds the rollout size {self.batch_size}")
 
@@ -96,7 +101,7 @@ class MaxEntPPO:
     def __init__(self, obs_space: gym.Space, act_space: gym.Space, cfg: PPOConfig, total_iterations: int = 1):
         cfg.validate()
         self.cfg = cfg
-        self.policy = make_policy(obs_space, act_space, cfg.hidden)
+        self.policy = make_policy(obs_space, act_space, cfg.hidden, cfg.policy)
         self.value = ValueNet(obs_space.shape[0], cfg.hidden)
         self.obs_norm = RunningNorm(obs_space.shape[0])
         self.params = list(self.policy.parameters()) + list(self.value.parameters())
@@ -115,6 +120,10 @@ class MaxEntPPO:
 
     def normalize(self, obs: np.ndarray) -> np.ndarray:
         return self.obs_norm.normalize(obs) if self.cfg.normalize_obs else obs
+
+    def mean_action(self, obs: np.ndarray) -> np.ndarray:
+        """The learner's mean (evaluation) action at raw observations ``obs``, as the env applies it."""
+        return self.policy.applied_np(self.policy.act_np(self.normalize(obs), None)[0])
 
     # -- the pluggable reward --------------------------------------------------------------------
     def shaped_reward(self, batch: Batch, reward: np.ndarray) -> np.ndarray:
@@ -140,7 +149,7 @@ class MaxEntPPO:
         T, N = batch.n_steps, batch.n_envs
         obs = torch.as_tensor(self.normalize(batch.flat("obs")), dtype=torch.float32)
         nxt = torch.as_tensor(self.normalize(batch.flat("next_obs")), dtype=torch.float32)
-        act = torch.as_tensor(batch.flat("act"), dtype=torch.float32)
+        act = torch.as_tensor(batch.flat("raw"), dtype=torch.float32)
         with torch.no_grad():
             v = self.value(obs).numpy().reshape(T, N).astype(np.float64)
             v_next = self.value(nxt).numpy().reshape(T, N).astype(np.float64)
@@ -198,8 +207,7 @@ class MaxEntPPO:
                  "ppo_epochs": epochs_run if not stop else epochs_run - 1 + steps / max(n // cfg.minibatch, 1)}
 
         # entropy coefficient: J(alpha) = alpha * (H - H_target), in log space
-        with torch.no_grad():
-            ent = float(self.policy.mean_entropy(obs))
+        ent = self.policy.entropy_estimate(obs, rng)
         for _ in range(cfg.alpha_updates):
             alpha_loss = self.log_alpha.exp() * (ent - self.entropy_target)
             self.alpha_opt.zero_grad(set_to_none=True)

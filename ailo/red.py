@@ -9,12 +9,18 @@ averaged; ``REDConfig.ensemble``) both map the normalized pair
 is close to 1 on the expert's support and falls off away from it. After pretraining the model is
 frozen.
 
-lambda rule (SPEC leaves it open; this is the decision): ``lambda = ln 2 / median(e_heldout)``,
-where ``e_heldout`` are the prediction errors of expert transitions that the predictor did *not*
-see, from a ``folds``-fold split of the demonstrations (each fold's predictor is trained exactly
-like the final one). In words: an unseen transition drawn from the expert's own distribution scores
-1/2 on average, training transitions score near 1, and transitions farther from the support than
-the expert's own spread score below 1/2. The rule needs no per-task constant.
+The scale ``lambda`` is fitted to a *noise curve* (``REDConfig.calibration = "noise-curve"``, the
+default). Perturb the expert pairs' ``s'`` by Gaussian noise whose std is ``N/S`` times each state
+dimension's std over the demonstrations, for N/S in ``target_levels``; ``lambda`` is the value at
+which the mean scores of the perturbed pairs come closest (least squares in logit space) to
+``target_scores``: by default 0.75, 0.35 and 0.08 at N/S 0.2, 0.5 and 1, the middle of the two
+rows of the AILO paper's Table 1. In words: a transition half a state-std away from the expert's
+support scores about a third, one std away under a tenth, so a learner far from the support still
+gets a graded signal instead of ``exp(-large)``. The rule uses only the demonstrations and has no
+per-task constant. ``calibration = "heldout"`` is the alternative: ``lambda = ln 2 / median`` of
+the prediction errors of held-out expert pairs (a ``folds``-fold split), so an unseen expert
+transition scores 1/2; with 50 pairs the predictor memorizes them and this scale is far sharper
+than the paper's. Either way the held-out errors are reported.
 """
 
 from __future__ import annotations
@@ -33,6 +39,7 @@ from ailo.errors import AiloError
 from ailo.nets import RunningNorm, mlp
 
 NOISE_LEVELS = (0.0, 0.2, 0.5, 1.0, 2.0)
+CALIBRATIONS = ("noise-curve", "heldout")
 
 
 @dataclass
@@ -53,6 +60,20 @@ class REDConfig:
     fit on 50 points ranks far-off transitions with a large seed-to-seed variance; the mean of a
     few does not."""
     seed: int = 0
+    calibration: str = "noise-curve"
+    """noise-curve | heldout: how lambda is chosen (see the module docstring)."""
+    target_levels: tuple = (0.2, 0.5, 1.0)
+    """N/S levels of the noise-curve fit."""
+    target_scores: tuple = (0.75, 0.35, 0.08)
+    """Mean scores the noise-curve fit aims for at ``target_levels``."""
+
+    def check(self) -> None:
+        if self.calibration not in CALIBRATIONS:
+            raise AiloError(f"unknown RED calibration {self.calibration!r}: use one of {', '.join(CALIBRATIONS)}")
+        if len(self.target_levels) != len(self.target_scores) or not self.target_levels:
+            raise AiloError("target-levels and target-scores must have the same, non-zero length")
+        if not all(0.0 < v < 1.0 for v in self.target_scores) or not all(v > 0 for v in self.target_levels):
+            raise AiloError("target scores must lie strictly between 0 and 1 and levels be positive")
 
 
 class RED:
@@ -106,6 +127,7 @@ class RED:
     def state_dict(self) -> dict:
         cfg = asdict(self.cfg)
         cfg["hidden"] = list(self.cfg.hidden)
+        cfg["target_levels"], cfg["target_scores"] = list(self.cfg.target_levels), list(self.cfg.target_scores)
         return {"obs_dim": self.obs_dim, "config": cfg, "lambda": self.lam, "norm": self.norm.state_dict(),
                 "target": self.target.state_dict(), "predictor": self.predictor.state_dict(),
                 "calibration": self.calibration}
@@ -113,7 +135,9 @@ class RED:
     @staticmethod
     def from_state(state: dict) -> "RED":
         cfg = dict(state["config"])
-        cfg["hidden"] = tuple(cfg["hidden"])
+        for key in ("hidden", "target_levels", "target_scores"):
+            if key in cfg:
+                cfg[key] = tuple(cfg[key])
         norm = RunningNorm(int(state["obs_dim"]))
         norm.load_state_dict(state["norm"])
         red = RED(int(state["obs_dim"]), REDConfig(**cfg), norm, seed=0)
@@ -124,9 +148,42 @@ class RED:
         return red
 
 
+def _noisy_errors(red: RED, s: np.ndarray, s2: np.ndarray, levels, repeats: int, seed: int) -> list[np.ndarray]:
+    """Prediction errors of the expert pairs with ``s'`` perturbed at each N/S level (``repeats`` draws)."""
+    std = np.concatenate([s, s2]).std(0)
+    rng = np.random.default_rng(seed)
+    return [np.concatenate([red.errors(s, s2 + rng.standard_normal(s2.shape) * ns * std) for _ in range(repeats)])
+            for ns in levels]
+
+
+def fit_lambda(errors: list[np.ndarray], targets) -> float:
+    """The ``lambda`` whose mean scores ``mean(exp(-lambda * e))`` over each array of ``errors`` are
+    closest to ``targets`` in logit space (a 1-D search over log lambda)."""
+    t = np.asarray(targets, np.float64)
+    logit_t = np.log(t) - np.log1p(-t)
+
+    def loss(log_lam: float) -> float:
+        sc = np.array([np.mean(np.exp(-np.exp(log_lam) * e)) for e in errors]).clip(1e-12, 1 - 1e-12)
+        return float(np.sum((np.log(sc) - np.log1p(-sc) - logit_t) ** 2))
+
+    scale = float(np.median(np.concatenate(errors)))
+    centre = -np.log(scale)
+    grid = centre + np.linspace(-12.0, 12.0, 241)
+    best = grid[int(np.argmin([loss(g) for g in grid]))]
+    lo, hi = best - 0.1, best + 0.1
+    for _ in range(60):                      # golden-section refinement inside the best grid cell
+        m1, m2 = lo + 0.382 * (hi - lo), lo + 0.618 * (hi - lo)
+        if loss(m1) <= loss(m2):
+            hi = m2
+        else:
+            lo = m1
+    return float(np.exp((lo + hi) / 2))
+
+
 def pretrain_red(demos: Demos, cfg: REDConfig | None = None) -> RED:
-    """Pretrain RED on ``demos`` and calibrate lambda by the held-out rule of the module docstring."""
+    """Pretrain RED on ``demos`` and calibrate lambda by the rule of the module docstring."""
     cfg = cfg or REDConfig()
+    cfg.check()
     s = demos.observations.astype(np.float64)
     s2 = demos.next_observations.astype(np.float64)
     n = len(s)
@@ -147,10 +204,23 @@ def pretrain_red(demos: Demos, cfg: REDConfig | None = None) -> RED:
     if not math.isfinite(median) or median <= 0:
         raise AiloError("RED calibration failed (held-out error is zero or not finite): the demonstrations may "
                         "hold duplicate transitions; collect more distinct ones")
-    red.lam = math.log(2.0) / median
+    calib: dict = {"calibration": cfg.calibration}
+    if cfg.calibration == "heldout":
+        red.lam = math.log(2.0) / median
+        calib["rule"] = "lambda = ln 2 / median held-out error (k-fold over the demonstrations)"
+    else:
+        # independent noise draws (not those of the reported noise table) for the fit
+        errs = _noisy_errors(red, s, s2, cfg.target_levels, repeats=20, seed=cfg.seed + 7919)
+        red.lam = fit_lambda(errs, cfg.target_scores)
+        calib["rule"] = "lambda fitted to target mean scores of noise-perturbed expert pairs"
+        calib["target"] = {f"{ns:g}": float(t) for ns, t in zip(cfg.target_levels, cfg.target_scores)}
+        calib["fitted"] = {f"{ns:g}": float(np.mean(np.exp(-red.lam * e))) for ns, e in zip(cfg.target_levels, errs)}
+    if not math.isfinite(red.lam) or red.lam <= 0:
+        raise AiloError("RED calibration failed (lambda is not a positive number): the demonstrations may hold "
+                        "duplicate transitions; collect more distinct ones")
     train_err = red.errors(s, s2)
     red.calibration = {
-        "rule": "lambda = ln 2 / median held-out error (k-fold over the demonstrations)",
+        **calib,
         "folds": folds, "heldout_error_median": median, "heldout_error_mean": float(held_out.mean()),
         "train_error_mean": float(train_err.mean()), "lambda": red.lam, "loss_curve": curve,
         "train_score_mean": float(np.exp(-red.lam * train_err).mean()),

@@ -250,8 +250,14 @@ class Batch:
     obs: np.ndarray
     next_obs: np.ndarray
     act: np.ndarray
+    """The action the env applied (inside the action bounds)."""
+    raw: np.ndarray
+    """What the policy sampled (:meth:`ailo.nets.Policy.applied_np` maps it to ``act``)."""
     logp: np.ndarray
-    """log pi(a|s) of the behaviour policy at sampling time (used for importance weights)."""
+    """``log pi(raw|s)`` of the behaviour policy at sampling time (PPO's ratio, the entropy term)."""
+    logp_applied: np.ndarray
+    """log-likelihood of the applied action under the behaviour policy, computed at collection time
+    (the same array as ``logp`` unless the policy clips; importance weights use it)."""
     env_reward: np.ndarray
     """The task's true reward: only the ``rl`` oracle and expert training may use it."""
     terminated: np.ndarray
@@ -283,6 +289,7 @@ def collect(vec: VecEnv | ParallelVecEnv, policy, normalize: Callable[[np.ndarra
     obs = np.empty((n_steps, n, od))
     next_obs = np.empty((n_steps, n, od))
     act = np.empty((n_steps, n, ad))
+    raw = np.empty((n_steps, n, ad))
     logp = np.empty((n_steps, n))
     rew = np.empty((n_steps, n))
     term = np.empty((n_steps, n), dtype=bool)
@@ -290,12 +297,22 @@ def collect(vec: VecEnv | ParallelVecEnv, policy, normalize: Callable[[np.ndarra
     episodes = []
     for t in range(n_steps):
         obs[t] = vec.obs
-        a, lp = policy.act_np(normalize(vec.obs), rng)
+        r, lp = policy.act_np(normalize(vec.obs), rng)
+        a = policy.applied_np(r)
+        raw[t] = r.reshape(n, ad)
         act[t] = a.reshape(n, ad)
         logp[t] = lp
         next_obs[t], rew[t], term[t], trunc[t], fin = vec.step(a)
         episodes.extend(fin)
-    return Batch(obs, next_obs, act, logp, rew, term, trunc, episodes)
+    logp_applied = logp
+    if policy.applied_differs:
+        import torch
+
+        with torch.no_grad():
+            o = torch.as_tensor(normalize(obs.reshape(n_steps * n, od)), dtype=torch.float32)
+            x = torch.as_tensor(raw.reshape(n_steps * n, ad), dtype=torch.float32)
+            logp_applied = policy.log_prob_applied(o, x).double().numpy().reshape(n_steps, n)
+    return Batch(obs, next_obs, act, raw, logp, logp_applied, rew, term, trunc, episodes)
 
 
 def gae(rewards: np.ndarray, values: np.ndarray, next_values: np.ndarray, terminated: np.ndarray,

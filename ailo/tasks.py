@@ -57,16 +57,20 @@ class TaskSpec:
     """Default number of expert transitions in a demonstration file (paper A.2)."""
     mismatch_kinds: tuple[str, ...] = ("heavy", "light", "drag")
     factory: Callable[..., gym.Env] | None = field(default=None, compare=False)
+    obs_qpos_skip: int | None = 1
+    """The observation starts with ``qpos[obs_qpos_skip:]`` then ``qvel`` (Gymnasium's v5 default,
+    which leaves out the root's horizontal position): what :func:`set_state_from_obs` needs.
+    ``None`` for tasks whose state cannot be set from an observation."""
 
 
 TASKS: dict[str, TaskSpec] = {
     "hopper": TaskSpec("hopper", "Hopper-v5"),
     "halfcheetah": TaskSpec("halfcheetah", "HalfCheetah-v5"),
     "walker": TaskSpec("walker", "Walker2d-v5"),
-    "ant": TaskSpec("ant", "Ant-v5"),
-    "humanoid": TaskSpec("humanoid", "Humanoid-v5", demo_transitions=1000),
+    "ant": TaskSpec("ant", "Ant-v5", obs_qpos_skip=2),
+    "humanoid": TaskSpec("humanoid", "Humanoid-v5", demo_transitions=1000, obs_qpos_skip=2),
     "grid": TaskSpec("grid", None, max_episode_steps=20, demo_transitions=5, mismatch_kinds=("nodiag",),
-                     factory=GridWorld),
+                     factory=GridWorld, obs_qpos_skip=None),
 }
 
 #: Default factor of each mismatch kind; ``None`` for kinds that take no factor.
@@ -236,6 +240,21 @@ def describe(task: str, mismatch: str) -> dict:
     e_env.close()
     l_env.close()
     return out
+
+
+def set_state_from_obs(env: gym.Env, task: TaskSpec, obs: np.ndarray) -> np.ndarray:
+    """Put a MuJoCo env into the state an observation shows (the left-out root position at 0) and
+    return the env's observation of it. Used to probe one step from an expert state in the l-MDP
+    (a diagnostic: no algorithm trains on resets). Velocities the observation clips stay clipped."""
+    if task.obs_qpos_skip is None:
+        raise AiloError(f"task {task.name!r} cannot be put into the state of an observation")
+    base = env.unwrapped
+    k, nq, nv = task.obs_qpos_skip, base.model.nq, base.model.nv
+    qpos = np.zeros(nq)
+    qpos[k:] = obs[: nq - k]
+    qvel = np.asarray(obs[nq - k: nq - k + nv], dtype=np.float64)
+    base.set_state(qpos, qvel)
+    return np.asarray(base._get_obs(), dtype=np.float64)
 
 
 # -- exact state capture (for resuming a killed run) ----------------------------------------------

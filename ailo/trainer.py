@@ -26,7 +26,7 @@ from ailo.errors import AiloError
 from ailo.evaluation import Evaluator
 from ailo.ppo import MaxEntPPO, PPOConfig
 from ailo.rollout import collect, make_vec_env
-from ailo.tasks import get_task, parse_mismatch
+from ailo.tasks import get_task, make_env, parse_mismatch
 
 
 @dataclass
@@ -97,7 +97,8 @@ class Trainer:
         self.demos = demos
         self.vec.reset()
         self.ppo = MaxEntPPO(self.vec.observation_space, self.vec.action_space, cfg.ppo, cfg.iterations)
-        ctx = Context(self.ppo, self.vec.observation_space, self.vec.action_space, self.rng, self.torch_gen, demos, red)
+        ctx = Context(self.ppo, self.vec.observation_space, self.vec.action_space, self.rng, self.torch_gen, demos, red,
+                      cfg.ppo.policy, make_env=lambda: make_env(self.spec, self.mismatch), task=self.spec)
         self.algo = algo_cls(ctx, params)
         self.params = params
         self.expert_mean = demos.expert_return_mean if demos is not None else None
@@ -122,12 +123,13 @@ class Trainer:
         out = {}
         policies = {"eval": (self.ppo.policy, self.ppo.normalize)}
         policies.update({k: (pol, norm.normalize) for k, (pol, norm) in self.algo.extra_policies().items()})
+        record = self.algo.scores_episodes
         for name, (pol, normalize) in policies.items():
-            rets = self._evaluator.returns(pol, normalize)
-            out[f"{name}_return"] = float(np.mean(rets))
-            out[f"{name}_return_std"] = float(np.std(rets))
-            if self.expert_mean:
-                out[f"{name}_normalized"] = float(np.mean(rets) / self.expert_mean)
+            res = self._evaluator.run(pol, normalize, record=record)
+            out.update(res.summary(self.expert_mean, prefix=f"{name}_"))
+            if record:
+                out.update({f"{name}_{k}": v for k, v in self.algo.episode_metrics(res.episodes).items()})
+        out.update(self.algo.probe(policies))
         return out
 
     # -- the loop -------------------------------------------------------------------------------
@@ -195,9 +197,9 @@ class Trainer:
             "train_return_last10": _nanmean(tail),
             "expert_return_mean": self.expert_mean,
         }
+        evaluated = tuple(f"{name}_" for name in ("eval", *self.algo.extra_policies()))
         for k, v in last.items():
-            if k.startswith(("eval", "advisor")) and (k.endswith("_return") or k.endswith("_normalized")
-                                                      or k.endswith("_return_std")):
+            if k.startswith(evaluated):
                 out[f"final_{k}"] = v
         if self.expert_mean:
             out["train_normalized_last10"] = out["train_return_last10"] / self.expert_mean

@@ -60,7 +60,7 @@ def score(trainer, episodes: list[dict], gamma: float) -> dict:
     algo = trainer.algo
     per = []
     for e in episodes:
-        f = reward_from_logits(torch.as_tensor(algo.f.logits(e["obs"], algo.applied(e["act"]))),
+        f = reward_from_logits(torch.as_tensor(algo.f.logits(e["obs"], e["act"])),
                                algo.p.reward_form).numpy()
         per.append({"f": f, "red": algo.red.score(e["obs"], e["next_obs"]), "dlog": algo.d_state.logits(e["obs"])})
     cat = {k: np.concatenate([p[k] for p in per]) for k in ("f", "red", "dlog")}
@@ -121,7 +121,7 @@ def main(argv: list[str] | None = None) -> dict:
     ppo, algo = trainer.ppo, trainer.algo
 
     def of(policy, normalize, sample=False):
-        return lambda o: policy.act_np(normalize(o[None]), rng if sample else None)[0][0]
+        return lambda o: policy.applied_np(policy.act_np(normalize(o[None]), rng if sample else None)[0])[0]
 
     policies = {"learner (mean action)": of(ppo.policy, ppo.normalize),
                 "learner (sampled)": of(ppo.policy, ppo.normalize, sample=True),

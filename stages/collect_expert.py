@@ -49,9 +49,10 @@ def collect_expert(expert: str | Path, out: str | Path, transitions: int | None 
     ev = Evaluator(spec, mismatch, rollouts, seed)
     try:
         loaded.check_obs_dim(ev.vec.observation_space.shape[0], str(expert), task)
-        returns, episodes = ev.run(loaded.policy, loaded.normalize, record=True)
+        result = ev.run(loaded.policy, loaded.normalize, record=True)
     finally:
         ev.close()
+    returns, episodes = result.returns, result.episodes
     obs = np.concatenate([e[0] for e in episodes])
     nxt = np.concatenate([e[1] for e in episodes])
     if n > len(obs):
@@ -60,7 +61,10 @@ def collect_expert(expert: str | Path, out: str | Path, transitions: int | None 
     idx = np.sort(np.random.default_rng(seed).choice(len(obs), n, replace=False))
     write_demos(out, obs[idx], nxt[idx], task=task, mismatch=mismatch, expert_return_mean=float(np.mean(returns)),
                 expert_return_std=float(np.std(returns)), n_rollouts=rollouts, seed=seed,
-                extra={"expert_path": str(expert), "pool_transitions": int(len(obs))})
+                extra={"expert_path": str(expert), "pool_transitions": int(len(obs)),
+                       **({"expert_forward_mean": float(np.mean(result.forward))} if result.forward is not None
+                          else {})})
     return {"out": str(out), "task": task, "mismatch": mismatch, "transitions": n, "rollouts": rollouts,
             "pool_transitions": int(len(obs)), "expert_return_mean": float(np.mean(returns)),
-            "expert_return_std": float(np.std(returns))}
+            "expert_return_std": float(np.std(returns)),
+            **({"expert_forward_mean": float(np.mean(result.forward))} if result.forward is not None else {})}

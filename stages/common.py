@@ -60,7 +60,7 @@ def run_training(cfg: TrainConfig, out: str | Path, demos=None, red=None, resume
                      "env_steps": trainer.env_steps})
         if cfg.algo == "rl" and trainer.best is not None:
             # true-reward runs (experts, the oracle) may select by evaluation return
-            best = make_policy(trainer.vec.observation_space, trainer.vec.action_space, cfg.ppo.hidden)
+            best = make_policy(trainer.vec.observation_space, trainer.vec.action_space, cfg.ppo.hidden, cfg.ppo.policy)
             best.load_state_dict(trainer.best["policy"])
             best.sync_numpy()
             best_norm = RunningNorm(trainer.vec.observation_space.shape[0])

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from ailo.checkpoint import write_json
 from ailo.demos import read_demos
 from ailo.evaluation import Evaluator, summarize
@@ -26,11 +28,14 @@ def evaluate(policy: str | Path, task: str | None = None, mismatch: str | None =
     ev = Evaluator(spec, mm, episodes, seed)
     try:
         loaded.check_obs_dim(ev.vec.observation_space.shape[0], str(policy), task)
-        returns = ev.returns(loaded.policy, loaded.normalize)
+        res = ev.run(loaded.policy, loaded.normalize)
     finally:
         ev.close()
+    returns = res.returns
     result = {"policy": str(policy), "task": spec.name, "mismatch": str(mm), "seed": seed,
               "returns": [float(r) for r in returns], **summarize(returns, expert_mean),
+              **({"forward_mean": float(np.mean(res.forward)), "standing": res.standing}
+                 if res.forward is not None else {}),
               "note": "separate episodes, mean action, evaluation seeds disjoint from training"}
     if out is not None:
         write_json(out, result)

@@ -6,7 +6,7 @@ from ailo.algorithms.ailo import AILO, AILOParams, advisor_surrogate, importance
 from ailo.algorithms.base import Context
 from ailo.demos import Demos
 from ailo.gridworld import GridWorld
-from ailo.nets import GaussianPolicy, RunningNorm
+from ailo.nets import GaussianPolicy, RunningNorm, SquashedGaussianPolicy
 from ailo.ppo import MaxEntPPO, PPOConfig
 from ailo.red import REDConfig, pretrain_red
 from ailo.rewards import Discriminator, make_optimizer, train_classifier
@@ -35,13 +35,13 @@ def test_is_weighted_advisor_gradient_equals_the_on_policy_gradient_in_expectati
     rng = np.random.default_rng(0)
     mu, sd = 0.3, 0.5
 
-    def grad_estimate(a, logp_beh, mode, baseline):
+    def grad_estimate(a, logp_beh, mode, advantage):
         m = torch.tensor(mu, requires_grad=True)
         a_t = torch.as_tensor(a, dtype=torch.float64)
         logp_adv = torch.distributions.Normal(m, sd).log_prob(a_t)
         r = torch.exp(-(a_t - 1) ** 2)
         loss, _ = advisor_surrogate(logp_adv, torch.as_tensor(logp_beh), torch.zeros(len(a), dtype=torch.float64), r,
-                                    mode=mode, clip=1e9, baseline=baseline)
+                                    mode=mode, clip=1e9, advantage=advantage)
         loss.backward()
         return -float(m.grad)
 
@@ -52,16 +52,19 @@ def test_is_weighted_advisor_gradient_equals_the_on_policy_gradient_in_expectati
     for _ in range(200):
         a = rng.standard_normal(2000)
         logp_beh = -0.5 * a**2 - 0.5 * np.log(2 * np.pi)
-        est_plain.append(grad_estimate(a, logp_beh, "plain", baseline=False))
+        est_plain.append(grad_estimate(a, logp_beh, "plain", "none"))
     assert np.mean(est_plain) == pytest.approx(ref, rel=0.05)
     a = rng.standard_normal(400_000)
     logp_beh = -0.5 * a**2 - 0.5 * np.log(2 * np.pi)
-    assert grad_estimate(a, logp_beh, "self-normalized", baseline=True) == pytest.approx(ref, rel=0.05)
+    assert grad_estimate(a, logp_beh, "self-normalized", "centered") == pytest.approx(ref, rel=0.05)
+    # standardized: the same direction, divided by the weighted std of r under pi~
+    r_on = np.exp(-(a_on - 1) ** 2)
+    assert grad_estimate(a, logp_beh, "self-normalized", "standardized") == pytest.approx(ref / r_on.std(), rel=0.05)
 
 
-def _constant_gaussian(mean: float, std: float) -> GaussianPolicy:
-    """A 1-D policy that ignores its (1-D) input: mean = the last layer's bias."""
-    pol = GaussianPolicy(1, 1, hidden=(4,))
+def _constant_gaussian(mean: float, std: float, cls=GaussianPolicy) -> GaussianPolicy:
+    """A 1-D policy on [-1, 1] that ignores its (1-D) input: mean = the last layer's bias."""
+    pol = cls(1, 1, hidden=(4,), low=[-1.0], high=[1.0])
     with torch.no_grad():
         for m in pol.body:
             if isinstance(m, torch.nn.Linear):
@@ -72,58 +75,82 @@ def _constant_gaussian(mean: float, std: float) -> GaussianPolicy:
     return pol
 
 
-def test_applied_action_likelihood_is_the_clipped_gaussian():
+def test_applied_action_likelihood_of_the_clipped_gaussian():
     pol = _constant_gaussian(0.5, 0.5)
     obs = torch.zeros(4, 1)
     act = torch.tensor([[1.0], [3.0], [0.2], [-7.0]])
-    p = pol.log_prob_applied(obs, act, torch.tensor([-1.0]), torch.tensor([1.0])).exp().detach().numpy()
+    p = pol.log_prob_applied(obs, act).exp().detach().numpy()
     upper, lower = 1 - 0.841344746, 0.001349898          # 1 - Phi(1), Phi(-3)
     density = np.exp(-0.5 * 0.6**2) / (0.5 * np.sqrt(2 * np.pi))
     np.testing.assert_allclose(p, [upper, upper, density, lower], rtol=1e-5)
-    far = _constant_gaussian(130.0, 0.08)                # the drift raw densities allowed: still finite
-    lp = far.log_prob_applied(obs, act, torch.tensor([-1.0]), torch.tensor([1.0])).detach()
+    far = _constant_gaussian(130.0, 0.08)                # a mean far past the bounds: still finite
+    lp = far.log_prob_applied(obs, act).detach()
     assert torch.isfinite(lp[2]) and float(lp[0]) == pytest.approx(0.0, abs=1e-6)
 
 
-def test_applied_action_is_gradient_matches_the_clipped_bandit_gradient():
-    # reward r = clip(a, -1, 1); d/dmu E_{a~N(mu, sd)}[clip(a)] = Phi((1-mu)/sd) - Phi((-1-mu)/sd)
-    mu, sd, n = 1.2, 0.5, 400_000
-    ref = 0.344578258 - 5.4e-6                           # Phi(-0.4) - Phi(-4.4)
-    bounds = (torch.tensor([-1.0]), torch.tensor([1.0]))
-    beh, adv = _constant_gaussian(0.0, 1.0), _constant_gaussian(mu, sd)
-    a = torch.as_tensor(np.random.default_rng(0).standard_normal((n, 1)), dtype=torch.float32)
-    obs = torch.zeros(n, 1)
+def test_squashed_policy_density_and_entropy_match_numerical_integration():
+    # a = c + h tanh(u), u ~ N(0.7, 0.8^2), on bounds [-0.4, 1.2]: c = 0.4, h = 0.8
+    pol = SquashedGaussianPolicy(1, 1, hidden=(4,), low=[-0.4], high=[1.2])
     with torch.no_grad():
-        logp_beh = beh.log_prob_applied(obs, a, *bounds)
-    loss, stats = advisor_surrogate(adv.log_prob_applied(obs, a, *bounds), logp_beh, torch.zeros(n),
-                                    a.clamp(-1, 1)[:, 0], mode="self-normalized", clip=1e9, baseline=True)
-    loss.backward()
-    assert -float(adv.body[-1].bias.grad) == pytest.approx(ref, rel=0.05)
-    assert 0.05 < stats["is_ess"] < 1.0
+        for m in pol.body:
+            if isinstance(m, torch.nn.Linear):
+                m.weight.zero_()
+                m.bias.zero_()
+        pol.body[-1].bias.fill_(0.7)
+        pol.log_std.fill_(np.log(0.8))
+    pol.sync_numpy()
+    a = np.linspace(-0.4, 1.2, 200_001)[1:-1]
+    u = np.arctanh((a[:, None] - 0.4) / 0.8)
+    obs = torch.zeros(len(a), 1)
+    dens = pol.log_prob(obs, torch.as_tensor(u, dtype=torch.float32)).detach().double().exp().numpy()
+    da = a[1] - a[0]
+    assert dens.sum() * da == pytest.approx(1.0, abs=1e-3)               # a density over the applied action
+    p_hist, edges = np.histogram(pol.applied_np(0.7 + 0.8 * np.random.default_rng(0).standard_normal(400_000)),
+                                 bins=16, range=(-0.4, 1.2), density=True)
+    mids = (edges[:-1] + edges[1:]) / 2
+    np.testing.assert_allclose(p_hist[2:-2], np.interp(mids, a, dens)[2:-2], rtol=0.03)
+    h_num = -(dens * np.log(dens)).sum() * da                           # entropy of the applied action
+    est = pol.entropy_estimate(torch.zeros(200_000, 1), np.random.default_rng(1))
+    assert est == pytest.approx(h_num, abs=0.01)
+    assert h_num < np.log(1.6)                                          # below the uniform's on the bounds
+    _, logp = pol.act_np(np.zeros((5, 1)), np.random.default_rng(2))    # the sampler's log-prob is the density's
+    raw, _ = pol.act_np(np.zeros((5, 1)), np.random.default_rng(2))
+    np.testing.assert_allclose(logp, pol.log_prob(torch.zeros(5, 1), torch.as_tensor(raw, dtype=torch.float32))
+                               .detach().numpy(), rtol=1e-5)
 
 
-def test_advisor_without_baseline_stays_on_the_data_and_with_it_collapses():
-    # behaviour N(0, 1), reward exp(-(a - 0.5)^2), advisor N(mu, sigma) fit by Eq. 5 with self-normalized weights
+def test_advisor_with_a_baseline_finds_the_reward_peak_and_without_it_imitates_the_data():
+    # behaviour N(0, 1), reward exp(-(a - 0.5)^2 / 0.1), advisor N(mu, sigma) fit by Eq. 5, self-normalized weights
     rng = np.random.default_rng(0)
-    a = torch.as_tensor(rng.standard_normal(2000), dtype=torch.float32)
+    a = torch.as_tensor(rng.standard_normal(4000), dtype=torch.float32)
     logp_beh = -0.5 * a**2 - 0.5 * float(np.log(2 * np.pi))
-    r = torch.exp(-(a - 0.5) ** 2)
+    r = torch.exp(-(a - 0.5) ** 2 / 0.1)
     out = {}
-    for baseline in (False, True):
+    for advantage in ("none", "centered", "standardized"):
         mu, log_std = torch.zeros((), requires_grad=True), torch.zeros((), requires_grad=True)
         opt = torch.optim.Adam([mu, log_std], lr=1e-2)
         for _ in range(1000):
             logp = torch.distributions.Normal(mu, log_std.exp()).log_prob(a)
-            loss, stats = advisor_surrogate(logp, logp_beh, torch.zeros(len(a)), r, "self-normalized", 10.0, baseline)
+            loss, stats = advisor_surrogate(logp, logp_beh, torch.zeros(len(a)), r, "self-normalized", 10.0, advantage)
             opt.zero_grad()
             loss.backward()
             opt.step()
             with torch.no_grad():
                 log_std.clamp_(min=-2.5)
-        out[baseline] = (float(mu.detach()), float(log_std.detach()), stats["is_log_w_mean"])
-    mu, log_std, log_w = out[False]
-    assert 0.3 < mu < 0.7 and log_std > -2.0 and log_w > -20     # on the reward's peak, still overlapping
-    assert out[True][1] == pytest.approx(-2.5) and out[True][2] < -50   # the baseline drives sigma to the floor
+        out[advantage] = (float(mu.detach()), float(log_std.detach()), stats["is_ess"])
+    for advantage in ("centered", "standardized"):
+        mu, log_std, ess = out[advantage]
+        assert abs(mu - 0.5) < 0.1 and log_std < -1.8 and ess > 0.01     # on the reward's peak, still on the data
+    mu, log_std, _ = out["none"]
+    # without a baseline: the fixed point is the reward-weighted sample, N(0.5, 0.05) times N(0, 1) ~ std 0.22
+    assert abs(mu - 0.48) < 0.1 and log_std == pytest.approx(np.log(0.218), abs=0.15)
+    assert out["centered"][1] < log_std - 0.3                       # the policy gradient keeps sharpening
+    # a constant reward with a baseline gives no gradient at all
+    mu0 = torch.zeros((), requires_grad=True)
+    loss, _ = advisor_surrogate(torch.distributions.Normal(mu0, 1.0).log_prob(a), logp_beh, torch.zeros(len(a)),
+                                torch.ones_like(r), "self-normalized", 10.0, "standardized")
+    loss.backward()
+    assert float(mu0.grad) == 0.0
 
 
 def test_importance_weights_self_normalize_and_report_ess():
@@ -161,8 +188,10 @@ def test_advisor_picks_the_move_closest_to_the_next_expert_state_in_the_grid_wor
             a.append([move])
             s2.append(env.obs_of(env.next_cell(c, move)))
     n = len(s)
-    batch = Batch(np.array(s)[:, None], np.array(s2)[:, None], np.array(a, float)[:, None],
-                  np.full((n, 1), np.log(1 / 8)), np.zeros((n, 1)), np.zeros((n, 1), bool), np.zeros((n, 1), bool))
+    act = np.array(a, float)[:, None]
+    logp = np.full((n, 1), np.log(1 / 8))
+    batch = Batch(np.array(s)[:, None], np.array(s2)[:, None], act, act, logp, logp, np.zeros((n, 1)),
+                  np.zeros((n, 1), bool), np.zeros((n, 1), bool))
     for _ in range(100):
         algo.update_models(batch)
         algo.after_policy(batch)
@@ -249,7 +278,7 @@ def test_learner_visits_the_expert_states_in_the_grid_world(tmp_path):
     cfg = TrainConfig(task="grid", mismatch="nodiag", algo="ailo", steps=60_000, seed=0, eval_every=0,
                       ppo=PPOConfig(n_envs=4, n_steps=128, minibatch=128, lr=1e-3, init_alpha=1e-4),
                       algo_params={"disc-lr": 1e-3, "advisor-lr": 1e-3, "advisor-entropy": 0.05, "gp-coef": 1.0,
-                                   "reward-form": "airl", "baseline": True})
+                                   "reward-form": "airl", "advisor-advantage": "centered"})
     tr = Trainer(cfg, demos, red)
     tr.run()
     env = GridWorld(allow_diagonal=False)

@@ -38,7 +38,8 @@ def toy_batch(obs, act, next_obs, done=None):
     """A Batch from ``(T, N, ...)`` arrays."""
     T, N = obs.shape[:2]
     done = np.zeros((T, N), dtype=bool) if done is None else done
-    return Batch(obs, next_obs, act, np.zeros((T, N)), np.zeros((T, N)), done, np.zeros((T, N), dtype=bool))
+    return Batch(obs, next_obs, act, act, np.zeros((T, N)), np.zeros((T, N)), np.zeros((T, N)), done,
+                 np.zeros((T, N), dtype=bool))
 
 
 def mean_reward(algo, obs, act, next_obs):
@@ -139,8 +140,7 @@ def test_bco_inverse_model_recovers_actions_of_a_linear_system():
     np.testing.assert_allclose(algo.infer_expert_actions(), a_e, atol=0.15)
     algo.update_policy(toy_batch(s[:, None], a[:, None], s[:, None]), np.zeros((500, 1)))
     ppo = algo.ctx.ppo
-    mean, _ = ppo.policy.act_np(ppo.normalize(s_e), None)
-    assert np.mean((mean - a_e) ** 2) < 0.02
+    assert np.mean((ppo.mean_action(s_e) - a_e) ** 2) < 0.02
     assert ppo.obs_norm.count == 500                    # BCO updated the learner's normalizer itself
 
 
@@ -203,16 +203,25 @@ def test_priority_buffer_state_round_trips():
     assert len(empty) == 0
 
 
-def test_trajectories_split_at_done_flags_and_at_the_batch_boundary():
+def test_trajectories_are_whole_episodes_carried_across_rollout_boundaries():
     T, N = 7, 2
     obs = np.arange(T * N, dtype=np.float64).reshape(T, N, 1)
     done = np.zeros((T, N), dtype=bool)
     done[2, 0] = done[6, 0] = True
     done[0, 1] = True
-    trajs = split_trajectories(toy_batch(obs, obs.copy(), obs + 0.5, done))
-    assert [len(t["obs"]) for t in trajs] == [3, 4, 1, 6]
+    trajs, carry = split_trajectories(toy_batch(obs, obs.copy(), obs + 0.5, done))
+    assert [len(t["obs"]) for t in trajs] == [3, 4, 1]          # env 1's last 6 steps are still running
     np.testing.assert_array_equal(trajs[1]["obs"][:, 0], obs[3:7, 0, 0])
-    np.testing.assert_array_equal(trajs[3]["next_obs"][:, 0], obs[1:, 1, 0] + 0.5)
+    assert carry[0] is None and len(carry[1]["obs"]) == 6
+    # the next rollout: env 1's episode ends at its step 2 and enters whole (6 + 3 steps)
+    obs2 = obs + 100
+    done2 = np.zeros((T, N), dtype=bool)
+    done2[2, 1] = True
+    trajs2, carry2 = split_trajectories(toy_batch(obs2, obs2.copy(), obs2 + 0.5, done2), carry)
+    assert [len(t["obs"]) for t in trajs2] == [9]
+    np.testing.assert_array_equal(trajs2[0]["obs"][:, 0], np.concatenate([obs[1:, 1, 0], obs2[:3, 1, 0]]))
+    np.testing.assert_array_equal(trajs2[0]["next_obs"][-1], obs2[2, 1] + 0.5)
+    assert len(carry2[0]["obs"]) == 7 and len(carry2[1]["obs"]) == 4
 
 
 def _i2l(**kw):

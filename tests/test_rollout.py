@@ -57,6 +57,11 @@ def test_time_limit_truncates_and_is_not_termination():
     vec.reset()
 
     class Stay:
+        applied_differs = False
+
+        def applied_np(self, raw):
+            return raw
+
         def act_np(self, obs, rng):
             return np.full((len(obs), 1), 6), np.zeros(len(obs))  # SW: never reaches the goal
 

@@ -56,47 +56,54 @@ import torch
 from ailo.algorithms.adversarial import DiscParams, action_inputs, batch_reward
 from ailo.algorithms.base import Algorithm, Context
 from ailo.errors import AiloError
-from ailo.nets import CategoricalPolicy, GaussianPolicy, make_policy
+from ailo.nets import make_policy
+from ailo.tasks import set_state_from_obs
 from ailo.rewards import Discriminator, make_optimizer, train_classifier
 from ailo.rollout import Batch
 
 IS_MODES = ("self-normalized", "clipped", "plain")
-IS_ACTIONS = ("applied", "raw")
+ADVANTAGES = ("centered", "standardized", "none")
+ADVISOR_REWARDS = ("red", "constant")
 
 
 @dataclass
 class AILOParams(DiscParams):
     """Hyperparameters of AILO. The ``disc_*``, ``gp_coef`` and ``reward_form`` fields (the shared
-    reward-net family, SPEC section 3) apply to both f_omega and D'."""
+    reward-net family) apply to both f_omega and D'."""
 
     advisor_lr: float = 1e-4
+    """Adam learning rate of the advisor (0 freezes it at its initialisation: an ablation)."""
     advisor_updates: int = 5
     """Full-batch Adam steps of the advisor per iteration (weights recomputed each step)."""
     advisor_hidden: tuple = (64, 64)
     advisor_log_std_min: float = -2.5
     """Floor of the advisor's log-std, so its importance weights keep overlapping the learner's."""
     advisor_entropy: float = 0.0
-    """Weight of the advisor's entropy on the expert states, added to Eq. 5's objective. Keeps a
-    softmax advisor from locking onto a move before the score-function gradient has seen the
-    alternatives (the paper's draft notes the objective may need this term); 0 = Eq. 5 alone."""
+    """Weight of the advisor's entropy on the expert states, added to Eq. 5's objective (0: Eq. 5 alone)."""
     advisor_actions: int = 4
     """Advisor actions sampled per expert state for f_omega's real set."""
+    advisor_reward: str = "red"
+    """red | constant: the advisor's reward in Eq. 5; ``constant`` (1 everywhere) is an ablation that
+    leaves only the importance-weighted imitation of the learner's own actions."""
+    advisor_advantage: str = "centered"
+    """centered | standardized | none: what multiplies ``grad log pi~`` in Eq. 5. ``centered``
+    subtracts the weighted mean reward (a baseline: the estimator's expectation is unchanged, its
+    variance lower), ``standardized`` also divides by the weighted std (scale-free), ``none`` uses
+    the reward itself (then every term pulls the advisor toward a learner action: a reward-weighted
+    imitation of the learner)."""
     is_weights: str = "self-normalized"
-    """self-normalized | clipped | plain (see the module docstring)."""
+    """self-normalized | clipped | plain (docs/algorithms/ailo.md)."""
     is_clip: float = 10.0
     """Truncation of raw importance weights: at median * is_clip when self-normalized; at is_clip
     (absolute) when clipped."""
-    baseline: bool = False
-    """Subtract the weighted mean RED score from the advisor's reward. Off by default: with
-    self-normalized weights of off-policy samples, ``-b * sum_i c_i grad log pi~(a_i|s_i)`` is not
-    zero in expectation but ``b`` times a push *away* from the weighted samples (see the module
-    docstring); without it the update pulls the advisor toward the learner's actions in proportion
-    to ``c_i * r_RED`` and cannot run off."""
-    is_actions: str = "applied"
-    """applied | raw: the action space of Eq. 5's ratio ``pi~(a|s)/pi(a|s)`` and score function.
-    ``applied`` (continuous actions) uses the likelihood of the action the env applies (the clipped
-    Gaussian, :meth:`ailo.nets.GaussianPolicy.log_prob_applied`); ``raw`` the Gaussian density of the
-    sampled action. See the module docstring."""
+
+    def check(self) -> None:
+        super().check()
+        for name, value, allowed in (("is-weights", self.is_weights, IS_MODES),
+                                     ("advisor-advantage", self.advisor_advantage, ADVANTAGES),
+                                     ("advisor-reward", self.advisor_reward, ADVISOR_REWARDS)):
+            if value not in allowed:
+                raise AiloError(f"unknown {name} {value!r}: use one of {', '.join(allowed)}")
 
 
 def importance_weights(log_w: torch.Tensor, mode: str, clip: float) -> tuple[torch.Tensor, float]:
@@ -121,19 +128,28 @@ def importance_weights(log_w: torch.Tensor, mode: str, clip: float) -> tuple[tor
 
 def advisor_surrogate(logp_adv: torch.Tensor, logp_beh: torch.Tensor, log_state_ratio: torch.Tensor,
                       reward: torch.Tensor, mode: str = "self-normalized", clip: float = 10.0,
-                      baseline: bool = True) -> tuple[torch.Tensor, dict]:
+                      advantage: str = "centered") -> tuple[torch.Tensor, dict]:
     """Loss whose gradient is minus Eq. 5's IS estimate of ``grad E_{rho_e, pi~}[r_RED]``.
 
-    ``log w = log_state_ratio + logp_adv - logp_beh`` (weights are held constant in the gradient:
-    the score-function estimator differentiates only ``log pi~(a|s)``).
+    ``log w = log_state_ratio + logp_adv - logp_beh``; the weights are held constant in the gradient
+    (the score-function estimator differentiates only ``log pi~(a|s)``). ``advantage`` is what
+    multiplies the score: the reward, the reward minus its weighted mean, or that divided by the
+    weighted std.
     """
     with torch.no_grad():
         log_w = log_state_ratio + logp_adv.detach() - logp_beh
         c, ess = importance_weights(log_w, mode, clip)
+        total = c.sum()
         objective = float((c * reward).sum())
-        b = (c * reward).sum() / c.sum() if baseline else torch.zeros(())
-    loss = -(c * (reward - b) * logp_adv).sum()
-    return loss, {"is_ess": ess, "is_w_max": float(c.max() / c.sum()) if c.sum() > 0 else 0.0,
+        if advantage == "none" or total <= 0:
+            adv = reward
+        else:
+            b = (c * reward).sum() / total
+            adv = reward - b
+            if advantage == "standardized":
+                adv = adv / ((c * adv.pow(2)).sum() / total).sqrt().clamp_min(1e-12)
+    loss = -(c * adv * logp_adv).sum()
+    return loss, {"is_ess": ess, "is_w_max": float(c.max() / total) if total > 0 else 0.0,
                   "advisor_objective": objective, "is_log_w_mean": float(log_w.mean())}
 
 
@@ -145,70 +161,40 @@ class AILO(Algorithm):
     def __init__(self, ctx: Context, params: AILOParams):
         super().__init__(ctx, params)
         params.check()
-        if params.is_weights not in IS_MODES:
-            raise AiloError(f"unknown is-weights {params.is_weights!r}: use one of {', '.join(IS_MODES)}")
-        if params.is_actions not in IS_ACTIONS:
-            raise AiloError(f"unknown is-actions {params.is_actions!r}: use one of {', '.join(IS_ACTIONS)}")
         demos, p = ctx.demos, params
         self.norm = demos.state_normalizer()
         obs_dim = ctx.obs_space.shape[0]
-        self.advisor = make_policy(ctx.obs_space, ctx.act_space, p.advisor_hidden)
+        self.advisor = make_policy(ctx.obs_space, ctx.act_space, p.advisor_hidden, ctx.policy_kind)
         self.advisor_opt = torch.optim.Adam(self.advisor.parameters(), lr=p.advisor_lr)
-        self.discrete = isinstance(self.advisor, CategoricalPolicy)
         act_dim, n_actions = action_inputs(ctx.act_space)
+        # f_omega sees the action the env applies, for advisor and learner alike
         self.f = Discriminator(obs_dim, act_dim, self.norm, use_state=True, use_action=True,
                                hidden=p.disc_hidden, n_actions=n_actions)
         self.f_opt = make_optimizer(self.f, p.disc_lr)
-        # f_omega sees the action the env applies (clipped to its bounds), for advisor and learner
-        # alike: out-of-range magnitudes are not physics, only a cue to tell the two apart
-        self.act_low = None if self.discrete else ctx.act_space.low.astype(np.float64)
-        self.act_high = None if self.discrete else ctx.act_space.high.astype(np.float64)
-        # bounds of Eq. 5's likelihoods (None: the raw densities)
-        self.is_bounds = ((None, None) if self.discrete or p.is_actions == "raw" else
-                          (torch.as_tensor(self.act_low, dtype=torch.float32),
-                           torch.as_tensor(self.act_high, dtype=torch.float32)))
-        self._logp_beh = None   # the behaviour policy's log-likelihoods of this iteration's batch
         self.d_state = Discriminator(obs_dim, act_dim, self.norm, use_state=True, hidden=p.disc_hidden)
         self.d_state_opt = make_optimizer(self.d_state, p.disc_lr)
         self.expert_states = np.concatenate([demos.observations, demos.next_observations]).astype(np.float64)
         self.x_expert_states = self.d_state.features(self.expert_states)      # D' real class: fixed
+        self.expert_t = torch.as_tensor(self.norm.normalize(self.expert_states), dtype=torch.float32)
         self.red = ctx.red
         if self.red.obs_dim != obs_dim:
             raise AiloError(f"RED was trained on obs_dim {self.red.obs_dim}, the task has {obs_dim}: "
                             f"pretrain RED on demonstrations of this task")
 
     # -- steps 2 and 3 --------------------------------------------------------------------------
-    def applied(self, a: np.ndarray) -> np.ndarray:
-        return a if self.discrete else np.clip(a, self.act_low, self.act_high)
-
     def advisor_pairs(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(s_e, a ~ pi~(.|s_e))``, ``advisor_actions`` samples per expert state."""
+        """``(s_e, a ~ pi~(.|s_e))``, ``advisor_actions`` samples per expert state (applied actions)."""
         s = np.repeat(self.expert_states, self.p.advisor_actions, axis=0)
-        a, _ = self.advisor.act_np(self.norm.normalize(s), self.ctx.rng)
-        return s, self.applied(a.reshape(len(s), -1))
-
-    def behaviour_log_prob(self, batch: Batch) -> torch.Tensor:
-        """log pi(a|s) of the batch under the policy that collected it, in Eq. 5's action space.
-
-        Must run before the learner's update (it is, from :meth:`update_models`): the learner and
-        its observation normalizer are then still the ones that sampled the batch.
-        """
-        if self.is_bounds[0] is None:
-            return torch.as_tensor(batch.flat("logp"), dtype=torch.float32)
-        ppo = self.ctx.ppo
-        with torch.no_grad():
-            obs = torch.as_tensor(ppo.normalize(batch.flat("obs")), dtype=torch.float32)
-            act = torch.as_tensor(batch.flat("act"), dtype=torch.float32)
-            return ppo.policy.log_prob_applied(obs, act, *self.is_bounds)
+        raw, _ = self.advisor.act_np(self.norm.normalize(s), self.ctx.rng)
+        return s, self.advisor.applied_np(raw).reshape(len(s), -1)
 
     def update_models(self, batch: Batch) -> dict:
         p, rng = self.p, self.ctx.rng
-        self._logp_beh = (batch, self.behaviour_log_prob(batch))
         s, a = batch.flat("obs"), batch.flat("act")
         st = train_classifier(self.d_state, self.d_state_opt, self.x_expert_states, self.d_state.features(s),
                               p.disc_updates, p.disc_batch, p.gp_coef, rng)
         s_adv, a_adv = self.advisor_pairs()
-        fs = train_classifier(self.f, self.f_opt, self.f.features(s_adv, a_adv), self.f.features(s, self.applied(a)),
+        fs = train_classifier(self.f, self.f_opt, self.f.features(s_adv, a_adv), self.f.features(s, a),
                               p.disc_updates, p.disc_batch, p.gp_coef, rng)
         return {"d_state_loss": st.loss, "d_state_acc_expert": st.acc_real, "d_state_acc_learner": st.acc_fake,
                 "f_loss": fs.loss, "f_acc_advisor": fs.acc_real, "f_acc_learner": fs.acc_fake,
@@ -216,45 +202,79 @@ class AILO(Algorithm):
 
     # -- step 4 ---------------------------------------------------------------------------------
     def reward(self, batch: Batch) -> np.ndarray:
-        return batch_reward(self.f.logits(batch.flat("obs"), self.applied(batch.flat("act"))), self.p.reward_form,
-                            batch)
+        return batch_reward(self.f.logits(batch.flat("obs"), batch.flat("act")), self.p.reward_form, batch)
 
     # -- step 5 ---------------------------------------------------------------------------------
     def after_policy(self, batch: Batch) -> dict:
         p = self.p
-        s, a, s2 = batch.flat("obs"), batch.flat("act"), batch.flat("next_obs")
+        s, s2 = batch.flat("obs"), batch.flat("next_obs")
         r_red = torch.as_tensor(self.red.score(s, s2), dtype=torch.float32)
+        signal = r_red if p.advisor_reward == "red" else torch.ones_like(r_red)
         log_ratio = torch.as_tensor(self.d_state.logits(s), dtype=torch.float32)
-        if self._logp_beh is None or self._logp_beh[0] is not batch:
-            raise AiloError("AILO.after_policy needs update_models on the same batch first (Algorithm 1's order)")
-        logp_beh = self._logp_beh[1]
-        self._logp_beh = None
+        logp_beh = torch.as_tensor(batch.flat("logp_applied"), dtype=torch.float32)
         obs_t = torch.as_tensor(self.norm.normalize(s), dtype=torch.float32)
-        act_t = torch.as_tensor(a, dtype=torch.float32)
+        raw_t = torch.as_tensor(batch.flat("raw"), dtype=torch.float32)
         stats: dict = {}
-        expert_t = (torch.as_tensor(self.norm.normalize(self.expert_states), dtype=torch.float32)
-                    if p.advisor_entropy > 0 else None)
         for _ in range(p.advisor_updates):
-            logp_adv = self.advisor.log_prob_applied(obs_t, act_t, *self.is_bounds)
-            loss, stats = advisor_surrogate(logp_adv, logp_beh, log_ratio, r_red, p.is_weights, p.is_clip,
-                                            p.baseline)
+            logp_adv = self.advisor.log_prob_applied(obs_t, raw_t)
+            loss, stats = advisor_surrogate(logp_adv, logp_beh, log_ratio, signal, p.is_weights, p.is_clip,
+                                            p.advisor_advantage)
             if p.advisor_entropy > 0:
-                loss = loss - p.advisor_entropy * self.advisor.mean_entropy(expert_t)
+                loss = loss - p.advisor_entropy * self.advisor.mean_entropy(self.expert_t, self.ctx.torch_gen)
             self.advisor_opt.zero_grad(set_to_none=True)
             loss.backward()
             self.advisor_opt.step()
-            if isinstance(self.advisor, GaussianPolicy):
+            if hasattr(self.advisor, "log_std"):
                 with torch.no_grad():
                     self.advisor.log_std.clamp_(min=p.advisor_log_std_min)
         self.advisor.sync_numpy()
         out = {"red_learner": float(r_red.mean()), "red_learner_max": float(r_red.max()),
-               "state_log_ratio_mean": float(log_ratio.mean()), "advisor_loss": float(loss.detach()), **stats}
-        if isinstance(self.advisor, GaussianPolicy):
+               "state_log_ratio_mean": float(log_ratio.mean()), "advisor_loss": float(loss.detach()), **stats,
+               "advisor_action_gap": self.action_gap()}
+        if hasattr(self.advisor, "log_std"):
             out["advisor_log_std"] = float(self.advisor.log_std.detach().mean())
         return out
 
+    def action_gap(self) -> float:
+        """Mean distance between the advisor's and the learner's mean applied actions at the expert
+        states (how far the advisor's advice is from what the learner does there)."""
+        learner = self.ctx.ppo.mean_action(self.expert_states)
+        advisor = self.advisor.applied_np(self.advisor.act_np(self.norm.normalize(self.expert_states), None)[0])
+        return float(np.linalg.norm(np.asarray(learner, np.float64) - np.asarray(advisor, np.float64), axis=-1).mean())
+
     def extra_policies(self) -> dict:
         return {"advisor": (self.advisor, self.norm)}
+
+    # -- diagnostics (reporting only) -----------------------------------------------------------
+    scores_episodes = True
+
+    def episode_metrics(self, episodes: list) -> dict:
+        """Mean r_RED of a policy's closed-loop transitions in the l-MDP."""
+        s = np.concatenate([e[0] for e in episodes])
+        s2 = np.concatenate([e[1] for e in episodes])
+        return {"red": float(self.red.score(s, s2).mean())}
+
+    def probe(self, policies: dict) -> dict:
+        """Eq. 4 itself, where the task allows it: put the l-MDP into each expert state ``s_e``, take
+        the policy's mean action, and score the step with r_RED. ``advisor_red_onestep`` is what
+        the advisor is trained to maximize; ``eval_red_onestep`` the same for the learner."""
+        task = self.ctx.task
+        if task is None or task.obs_qpos_skip is None or self.ctx.make_env is None:
+            return {}
+        if getattr(self, "_probe_env", None) is None:
+            self._probe_env = self.ctx.make_env()
+            self._probe_env.reset(seed=0)
+        env, demos = self._probe_env, self.ctx.demos
+        s_e = np.asarray(demos.observations, np.float64)
+        out = {}
+        for name, (pol, normalize) in policies.items():
+            act = pol.applied_np(pol.act_np(normalize(s_e), None)[0])
+            nxt = []
+            for s, a in zip(s_e, act):
+                set_state_from_obs(env, task, s)
+                nxt.append(env.step(a)[0])
+            out[f"{name}_red_onestep"] = float(self.red.score(s_e, np.array(nxt)).mean())
+        return out
 
     def optimizers(self) -> list:
         return [(self.f_opt, self.p.disc_lr), (self.d_state_opt, self.p.disc_lr), (self.advisor_opt, self.p.advisor_lr)]
@@ -275,4 +295,4 @@ class AILO(Algorithm):
         self.advisor.sync_numpy()
 
 
-__all__ = ["AILO", "AILOParams", "IS_ACTIONS", "advisor_surrogate", "importance_weights"]
+__all__ = ["AILO", "AILOParams", "advisor_surrogate", "importance_weights"]

@@ -40,6 +40,13 @@ class Context:
     demos: Demos | None = None
     red: Any = None
     """A frozen :class:`ailo.red.RED` (AILO only)."""
+    policy_kind: str = "tanh"
+    """The learner's continuous-action policy family (``PPOConfig.policy``), for policies an
+    algorithm builds of its own (AILO's advisor)."""
+    make_env: Any = None
+    """``make_env() -> gym.Env``: a fresh l-MDP env, for diagnostics that probe single steps."""
+    task: Any = None
+    """The :class:`ailo.tasks.TaskSpec` of the run."""
 
 
 @dataclass
@@ -88,6 +95,18 @@ class Algorithm:
 
     def extra_policies(self) -> dict:
         """Other policies to evaluate in the l-MDP for reporting, as ``{name: (policy, RunningNorm)}``."""
+        return {}
+
+    #: Whether :meth:`episode_metrics` wants each evaluation's transitions.
+    scores_episodes: ClassVar[bool] = False
+
+    def episode_metrics(self, episodes: list) -> dict:
+        """Metrics of one policy's evaluation episodes (``[(obs, next_obs), ...]``), e.g. a score of
+        its transitions; the trainer prefixes them with the policy's name."""
+        return {}
+
+    def probe(self, policies: dict) -> dict:
+        """Diagnostics of the evaluated policies (``{name: (policy, normalize)}``) at evaluation time."""
         return {}
 
     def state_dict(self) -> dict:

@@ -52,7 +52,7 @@ from torch import nn
 
 from ailo.algorithms.base import Algorithm, Context
 from ailo.errors import AiloError
-from ailo.nets import GaussianPolicy, RunningNorm, mlp
+from ailo.nets import RunningNorm, mlp
 from ailo.rollout import Batch
 
 
@@ -199,9 +199,9 @@ class BCO(Algorithm):
         if ppo.cfg.normalize_obs:
             ppo.obs_norm.update(batch.flat("obs"))
         a_e = self.infer_expert_actions()
-        obs = torch.as_tensor(ppo.normalize(self.expert_s), dtype=torch.float32)
-        act = torch.as_tensor(a_e, dtype=torch.float32)
         policy = ppo.policy
+        obs = torch.as_tensor(ppo.normalize(self.expert_s), dtype=torch.float32)
+        act = torch.as_tensor(policy.raw_from_applied(a_e), dtype=torch.float32)
         total = 0.0
         for _ in range(p.bc_updates):
             idx = torch.as_tensor(rng.integers(0, len(obs), p.bc_batch))
@@ -209,7 +209,7 @@ class BCO(Algorithm):
             self.bc_opt.zero_grad(set_to_none=True)
             loss.backward()
             self.bc_opt.step()
-            if isinstance(policy, GaussianPolicy):
+            if hasattr(policy, "log_std"):
                 with torch.no_grad():
                     policy.log_std.clamp_(min=p.log_std_min)
             total += float(loss.detach())

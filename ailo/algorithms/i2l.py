@@ -7,22 +7,26 @@ those whose states are closest to the expert's in a Wasserstein sense. Since ``B
 trajectories, it has actions, and the imitation of ``B`` is ordinary GAIL on ``(s, a)``.
 Per iteration, on the shared loop:
 
-1. roll out ``pi`` in the l-MDP (the trainer); :func:`split_trajectories` cuts the batch into
-   trajectories at every done flag *and* at the batch boundary (an episode still running when the
-   rollout ends is a trajectory of its own, and its continuation in the next batch another);
+1. roll out ``pi`` in the l-MDP (the trainer); :func:`split_trajectories` returns the episodes
+   that finished in the batch, whole: an episode still running at the end of a rollout is carried
+   over and continued by the next one;
 2. :meth:`I2L.update_models`, buffer update: every trajectory in ``B`` is re-scored with the current
    critic and every new one scored, ::
 
-       (I1)  score(tau) = 1/|tau| sum_{s in tau} W(s)        (s_0 ... s_T: every state tau visited)
+       (I1)  score(tau) = sum_{s in tau} W(s)        (s_0 ... s_T: every state tau visited)
 
    and ``B`` keeps the ``buffer_trajectories`` best (ties: the older first), fewer if their total
    length would pass ``buffer_capacity`` transitions (the best one is always kept);
 3. the Wasserstein critic (WGAN-GP; Gulrajani et al. 2017), ``critic_updates`` Adam steps of ::
 
        (I2)  min_W  E_{s~B}[W(s)] - E_{s~rho_e}[W(s)] + critic_gp * E_{s^}[(||grad W(s^)|| - 1)^2]
+                    + critic_nonneg * (E_B[max(-W, 0)] + E_e[max(-W, 0)])
 
    with ``s^`` uniform on segments between expert and buffer states (the mixing weights drawn from
-   the run's torch generator), so ``E_e[W] - E_B[W]`` estimates ``W_1(rho_e, rho_B)`` on states;
+   the run's torch generator), so ``E_e[W] - E_B[W]`` estimates ``W_1(rho_e, rho_B)`` on states.
+   A critic is defined up to a constant, and (I1) sums it over a trajectory, so the last term (the
+   I2L authors' code has it) keeps ``W`` non-negative: a longer trajectory through expert-like
+   states then scores higher, not lower;
 4. the discriminator ``D(s, a)`` (the shared :class:`ailo.rewards.Discriminator`, one-hot actions for
    discrete spaces): ``disc_updates`` steps of the logistic loss with the R1 penalty, buffer pairs
    labelled 1 (real) and the batch's pairs labelled 0 ::
@@ -66,28 +70,42 @@ class I2LParams(DiscParams):
     """Hidden layers of the critic MLP (tanh)."""
     critic_gp: float = 10.0
     """Weight of the critic's WGAN-GP gradient penalty (I2)."""
+    critic_nonneg: float = 2.0
+    """Weight of the penalty on negative critic values (I2), which anchors W's free constant."""
     buffer_trajectories: int = 5
     """k: the priority buffer keeps the k best-scored learner trajectories."""
     buffer_capacity: int = 10_000
     """Most transitions the buffer holds: lower-ranked trajectories are left out past it."""
 
 
-def split_trajectories(batch: Batch) -> list[dict]:
-    """The batch's trajectories, env by env in time order; each ``{obs, act, next_obs}`` of one episode.
+def split_trajectories(batch: Batch, carry: list[dict | None] | None = None) -> tuple[list[dict], list[dict | None]]:
+    """The batch's *finished* trajectories, env by env in time order, and what is still running.
 
-    Cut after every step whose ``done`` flag is set and at the end of the batch.
+    ``carry[n]`` is env ``n``'s unfinished trajectory from earlier batches (``None`` if there is
+    none): it is continued by this batch's first steps. A trajectory ends after a step whose
+    ``done`` flag is set; the steps after an env's last end are returned as its new carry, so every
+    trajectory that reaches the buffer is a whole episode.
     """
-    out = []
+    carry = list(carry) if carry is not None else [None] * batch.n_envs
     done = batch.done
+    out, rest = [], []
     for n in range(batch.n_envs):
         ends = list(np.flatnonzero(done[:, n]) + 1)
-        if not ends or ends[-1] != batch.n_steps:
-            ends.append(batch.n_steps)
         start = 0
         for end in ends:
-            out.append({k: np.array(getattr(batch, k)[start:end, n], dtype=np.float64) for k in KEYS})
+            piece = {k: np.array(getattr(batch, k)[start:end, n], dtype=np.float64) for k in KEYS}
+            if carry[n] is not None:
+                piece = {k: np.concatenate([carry[n][k], piece[k]]) for k in KEYS}
+                carry[n] = None
+            out.append(piece)
             start = end
-    return out
+        if start < batch.n_steps:
+            piece = {k: np.array(getattr(batch, k)[start:, n], dtype=np.float64) for k in KEYS}
+            if carry[n] is not None:
+                piece = {k: np.concatenate([carry[n][k], piece[k]]) for k in KEYS}
+            carry[n] = piece
+        rest.append(carry[n])
+    return out, rest
 
 
 def trajectory_states(traj: dict) -> np.ndarray:
@@ -178,15 +196,17 @@ class I2L(Algorithm):
                                hidden=params.disc_hidden, n_actions=n_actions)
         self.d_opt = make_optimizer(self.d, params.disc_lr)
         self.buffer = PriorityBuffer(params.buffer_trajectories, params.buffer_capacity)
+        self.carry: list[dict | None] | None = None
+        """Each env's episode still running at the end of the last rollout (None before the first)."""
         self.x_expert = self.critic.features(np.concatenate([demos.observations, demos.next_observations]))
 
     # -- (I1) -----------------------------------------------------------------------------------
     def score(self, trajs: list[dict]) -> np.ndarray:
-        """Mean critic value over each trajectory's states, one critic pass over all of them."""
+        """Summed critic value over each trajectory's states, one critic pass over all of them."""
         states = [trajectory_states(t) for t in trajs]
         w = self.critic.logits(np.concatenate(states))
         starts = np.cumsum([0] + [len(s) for s in states[:-1]])
-        return np.add.reduceat(w, starts) / np.array([len(s) for s in states])
+        return np.add.reduceat(w, starts)
 
     # -- (I2) -----------------------------------------------------------------------------------
     def train_critic(self, x_expert: torch.Tensor, x_buffer: torch.Tensor) -> dict:
@@ -201,6 +221,8 @@ class I2L(Algorithm):
             (grad,) = torch.autograd.grad(self.critic(x_hat).sum(), x_hat, create_graph=True)
             gp = (grad.norm(dim=-1) - 1).pow(2).mean()
             loss = w_b.mean() - w_e.mean() + p.critic_gp * gp
+            if p.critic_nonneg > 0:
+                loss = loss + p.critic_nonneg * ((-w_b).clamp_min(0).mean() + (-w_e).clamp_min(0).mean())
             self.critic_opt.zero_grad(set_to_none=True)
             loss.backward()
             self.critic_opt.step()
@@ -211,7 +233,10 @@ class I2L(Algorithm):
 
     def update_models(self, batch: Batch) -> dict:
         p = self.p
-        new_scores = self.buffer.update(split_trajectories(batch), self.score)
+        finished, self.carry = split_trajectories(batch, self.carry)
+        new_scores = self.buffer.update(finished, self.score)
+        if not len(self.buffer):
+            return {"buffer_trajectories": 0}   # no episode has finished yet: nothing to imitate
         out = self.train_critic(self.x_expert, self.critic.features(self.buffer.states()))
         x_buffer = self.d.features(self.buffer.flat("obs"), self.buffer.flat("act"))
         x_learner = self.d.features(batch.flat("obs"), batch.flat("act"))
@@ -222,11 +247,13 @@ class I2L(Algorithm):
                     "buffer_transitions": self.buffer.transitions,
                     "buffer_score_mean": float(self.buffer.scores.mean()),
                     "buffer_score_min": float(self.buffer.scores.min()),
-                    "batch_score_mean": float(new_scores.mean())})
+                    "batch_score_mean": float(new_scores.mean()) if len(new_scores) else float("nan")})
         return out
 
     # -- step 5 ---------------------------------------------------------------------------------
     def reward(self, batch: Batch) -> np.ndarray:
+        if not len(self.buffer):
+            return np.zeros((batch.n_steps, batch.n_envs))
         return batch_reward(self.d.logits(batch.flat("obs"), batch.flat("act")), self.p.reward_form, batch)
 
     def optimizers(self) -> list:
@@ -235,7 +262,10 @@ class I2L(Algorithm):
     # -- state ----------------------------------------------------------------------------------
     def state_dict(self) -> dict:
         return {"critic": self.critic.state_dict(), "critic_opt": self.critic_opt.state_dict(),
-                "d": self.d.state_dict(), "d_opt": self.d_opt.state_dict(), "buffer": self.buffer.state_dict()}
+                "d": self.d.state_dict(), "d_opt": self.d_opt.state_dict(), "buffer": self.buffer.state_dict(),
+                "carry": None if self.carry is None else [
+                    {"running": c is not None, **({k: c[k] for k in KEYS} if c is not None else {})}
+                    for c in self.carry]}
 
     def load_state_dict(self, state: dict) -> None:
         self.critic.load_state_dict(state["critic"])
@@ -243,6 +273,9 @@ class I2L(Algorithm):
         self.d.load_state_dict(state["d"])
         self.d_opt.load_state_dict(state["d_opt"])
         self.buffer.load_state_dict(state["buffer"])
+        carry = state["carry"]
+        self.carry = None if carry is None else [
+            {k: np.array(c[k], dtype=np.float64) for k in KEYS} if c["running"] else None for c in carry]
 
 
 __all__ = ["I2L", "I2LParams", "PriorityBuffer", "split_trajectories", "trajectory_states"]

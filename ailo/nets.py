@@ -129,6 +129,11 @@ class Policy(nn.Module):
         """A raw action whose applied action is ``applied`` (for behavioural cloning on env actions)."""
         return applied
 
+    def entropy_terms(self, obs: torch.Tensor, eps: torch.Tensor) -> torch.Tensor:
+        """Differentiable per-row entropy of the applied action at ``obs`` (``eps``: standard normal
+        noise of the action's shape, for policies whose entropy is a Monte Carlo estimate)."""
+        return self.mean_entropy(obs).expand(obs.shape[0])
+
     def entropy_estimate(self, obs: torch.Tensor, rng: np.random.Generator) -> float:
         """Mean entropy of the *applied* action over ``obs`` (what the alpha update holds at its target)."""
         with torch.no_grad():
@@ -286,6 +291,11 @@ class SquashedGaussianPolicy(_DiagGaussian):
         x = np.clip((np.asarray(applied, np.float64) - self.centre) / self.half, -self._EDGE, self._EDGE)
         return np.arctanh(x)
 
+    def entropy_terms(self, obs: torch.Tensor, eps: torch.Tensor) -> torch.Tensor:
+        """``-log pi(u|s)`` at the reparameterized sample ``u = mu(s) + sigma * eps`` of each row."""
+        u = self.body(obs) + self._log_std().exp() * eps
+        return -self.log_prob(obs, u)
+
     def mean_entropy(self, obs: torch.Tensor, gen: torch.Generator | None = None) -> torch.Tensor:
         """Differentiable one-sample estimate of the mean entropy over ``obs`` (reparameterized)."""
         mean = self.body(obs)
@@ -319,10 +329,13 @@ class CategoricalPolicy(Policy):
     def probs(self, obs: torch.Tensor) -> torch.Tensor:
         return torch.softmax(self.body(obs), -1)
 
+    def entropy_terms(self, obs: torch.Tensor, eps: torch.Tensor | None = None) -> torch.Tensor:
+        p = self.probs(obs)
+        return -(p * torch.log(p.clamp_min(1e-12))).sum(-1)
+
     def mean_entropy(self, obs: torch.Tensor, gen: torch.Generator | None = None) -> torch.Tensor:
         """Mean entropy of the action distribution over the rows of ``obs``."""
-        p = self.probs(obs)
-        return -(p * torch.log(p.clamp_min(1e-12))).sum(-1).mean()
+        return self.entropy_terms(obs).mean()
 
     def act_np(self, obs, rng):
         logits = self._np_forward(obs)

@@ -1,22 +1,28 @@
-"""MaxEnt PPO (SPEC section 3): the one policy optimizer every algorithm uses.
+"""MaxEnt PPO: the one policy optimizer every algorithm uses.
 
-Per-step reward handed to PPO is ``r_t - alpha * log pi(a_t|s_t)`` where ``r_t`` comes from a
-pluggable source (the env for expert training and the ``rl`` oracle; a learned reward for the
-imitation algorithms) and ``alpha`` is tuned as in SAC (Haarnoja et al. 2018) towards the entropy
-target ``-|A|``: ``J(alpha) = alpha * (H(pi) - H_target)`` is minimized, so alpha falls while the
-policy's entropy is above target and rises when it is below.
+The objective is the source reward ``r_t`` plus ``alpha`` times the policy's entropy, where ``r_t``
+comes from a pluggable source (the env for expert training and the ``rl`` oracle; a learned reward
+for the imitation algorithms) and ``alpha`` is tuned toward the entropy target ``-|A|`` as in SAC
+(Haarnoja et al. 2018): it falls while the entropy is above the target and rises below it.
 
-Choices written down here (SPEC leaves them open):
+Choices written down here (docs/ppo.md has the reasons):
 
+* The policy is bounded by default (``policy=tanh``): its entropy is that of the action the env
+  applies, so the target means what it says (an unbounded Gaussian earns entropy by widening past
+  the bounds, where every sample is clipped to the same action).
+* The entropy term is ``-alpha log pi(a_t|s_t)`` in each step's reward (``entropy_bonus=reward``) or
+  ``alpha * H(pi(.|s))`` in the loss (``entropy_bonus=loss``).
+* ``log(alpha)`` integrates the entropy gap without momentum, floored at ``alpha_min``: with Adam on
+  SAC's loss, alpha decayed for as long as the entropy was above the target, overshot when it fell
+  below, and could sit at its cap while the entropy stayed off the target.
 * The observation normalizer is frozen during a rollout and updated with the rollout's states right
   before the update; the PPO "old" log-probabilities and values are then recomputed under the new
   statistics, so every ratio starts at exactly 1. The behaviour log-probs stored in the batch stay
   untouched for importance weights.
 * ``normalize_reward`` divides the source reward by the running std of the discounted return
-  (Engstrom et al. 2020's reward scaling); on for expert training, off for learned rewards.
+  (Engstrom et al. 2020's reward scaling).
 * Advantages are normalized once per rollout (not per minibatch); the gradient norm is clipped at
   ``max_grad_norm``. Loss diagnostics (approx KL, clip fraction) are those of the last epoch.
-* The entropy of the Gaussian policy is analytic (state-independent log-std); the alpha loss uses it.
 """
 
 from __future__ import annotations
@@ -30,6 +36,9 @@ from torch import nn
 
 from ailo.nets import POLICY_KINDS, RunningNorm, ValueNet, default_entropy_target, make_policy
 from ailo.rollout import Batch, gae
+
+
+ENTROPY_BONUSES = ("loss", "reward")
 
 
 @dataclass
@@ -66,9 +75,19 @@ class PPOConfig:
     init_alpha: float = 1e-3
     """Initial entropy coefficient. Small: with a learned reward, a larger bonus can outweigh the
     reward and make the learner maximize entropy instead (results/superseded/hopper_v1)."""
-    alpha_lr: float = 1e-2
-    """Adam learning rate of log(alpha); ``alpha_updates`` steps per iteration."""
+    alpha_lr: float = 5e-2
+    """Step size of log(alpha): ``alpha_updates`` plain gradient steps per iteration on
+    ``log(alpha) * (H - H_target)``, so log(alpha) moves by ``alpha_lr * alpha_updates`` per nat of
+    entropy gap and per iteration (an integral controller on the gap; no momentum to overshoot)."""
+    alpha_min: float = 1e-4
+    """Floor of alpha. Without one, alpha decays for as long as the entropy is above the target and
+    takes hundreds of iterations to climb back when the entropy reaches it."""
     alpha_updates: int = 5
+    entropy_bonus: str = "reward"
+    """How alpha's entropy term enters PPO: ``reward`` adds ``-alpha log pi(a_t|s_t)`` to each step's
+    reward (the MaxEnt RL form of the AILO paper); ``loss`` adds ``alpha * H(pi(.|s))`` at the
+    rollout's states to PPO's objective instead (the entropy's gradient directly, lower variance;
+    a Monte Carlo estimate for the squashed policy)."""
     entropy_target: float | None = None
     """Target entropy; ``None`` means ``-|A|`` (continuous) or ``0.5 log n`` (discrete)."""
     normalize_obs: bool = True
@@ -82,6 +101,8 @@ class PPOConfig:
         for name in ("n_envs", "n_steps", "minibatch", "epochs"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be at least 1")
+        if self.entropy_bonus not in ENTROPY_BONUSES:
+            raise ValueError(f"unknown entropy-bonus {self.entropy_bonus!r}: use one of {', '.join(ENTROPY_BONUSES)}")
         if self.policy not in POLICY_KINDS:
             raise ValueError(f"unknown policy {self.policy!r}: use one of {', '.join(POLICY_KINDS)}")
         if self.minibatch > self.batch_size:
@@ -107,7 +128,8 @@ class MaxEntPPO:
         self.params = list(self.policy.parameters()) + list(self.value.parameters())
         self.opt = torch.optim.Adam(self.params, lr=cfg.lr, eps=1e-5, fused=True)
         self.log_alpha = torch.tensor(float(np.log(cfg.init_alpha)), requires_grad=True)
-        self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=cfg.alpha_lr)
+        self.alpha_opt = torch.optim.SGD([self.log_alpha], lr=cfg.alpha_lr)
+        self._log_alpha_min = float(np.log(cfg.alpha_min))
         self.entropy_target = cfg.entropy_target if cfg.entropy_target is not None else default_entropy_target(act_space)
         self.ret_norm = RunningNorm(1)
         self.ret_acc = np.zeros(cfg.n_envs)
@@ -127,7 +149,8 @@ class MaxEntPPO:
 
     # -- the pluggable reward --------------------------------------------------------------------
     def shaped_reward(self, batch: Batch, reward: np.ndarray) -> np.ndarray:
-        """``r_t - alpha log pi(a_t|s_t)``, ``r_t`` scaled by the return std if configured."""
+        """``r_t`` scaled by the return std if configured, minus ``alpha log pi(a_t|s_t)`` with
+        ``entropy_bonus = reward``."""
         reward = np.asarray(reward, dtype=np.float64)
         if self.cfg.normalize_reward:
             rets = np.empty_like(reward)
@@ -137,7 +160,7 @@ class MaxEntPPO:
                 self.ret_acc[batch.done[t]] = 0.0
             self.ret_norm.update(rets.reshape(-1, 1))
             reward = reward / np.sqrt(self.ret_norm.var[0] + 1e-8)
-        return reward - self.alpha * batch.logp
+        return reward - self.alpha * batch.logp if self.cfg.entropy_bonus == "reward" else reward
 
     # -- one PPO iteration -----------------------------------------------------------------------
     def update(self, batch: Batch, reward: np.ndarray, rng: np.random.Generator) -> dict:
@@ -162,6 +185,9 @@ class MaxEntPPO:
             linear_decay(self.opt, cfg.lr, self.iteration / self.total_iterations)
 
         n = T * N
+        entropy_in_loss = cfg.entropy_bonus == "loss"
+        alpha = self.alpha
+        eps = torch.as_tensor(rng.standard_normal((n, act.shape[-1])), dtype=torch.float32) if entropy_in_loss else None
         adv_t = (adv_t - adv_t.mean()) / (adv_t.std() + 1e-8)
         clip_lo, clip_hi = 1.0 - cfg.clip, 1.0 + cfg.clip
         sums = torch.zeros(4)
@@ -192,6 +218,8 @@ class MaxEntPPO:
                         stop = True
                         break
                 loss = pg_loss + cfg.vf_coef * v_loss
+                if entropy_in_loss:
+                    loss = loss - alpha * self.policy.entropy_terms(o, eps[idx]).mean()
                 self.opt.zero_grad(set_to_none=True)
                 loss.backward()
                 nn.utils.clip_grad_norm_(self.params, cfg.max_grad_norm, foreach=True)
@@ -206,15 +234,16 @@ class MaxEntPPO:
         stats = {"policy_loss": sums[0], "value_loss": sums[1], "approx_kl": sums[2], "clip_frac": sums[3],
                  "ppo_epochs": epochs_run if not stop else epochs_run - 1 + steps / max(n // cfg.minibatch, 1)}
 
-        # entropy coefficient: J(alpha) = alpha * (H - H_target), in log space
+        # entropy coefficient: log(alpha) integrates the gap H - H_target (SAC's J(alpha) = alpha * (H - H_target)
+        # has the same sign of gradient; on log(alpha) its steps would shrink with alpha itself)
         ent = self.policy.entropy_estimate(obs, rng)
         for _ in range(cfg.alpha_updates):
-            alpha_loss = self.log_alpha.exp() * (ent - self.entropy_target)
+            alpha_loss = self.log_alpha * (ent - self.entropy_target)
             self.alpha_opt.zero_grad(set_to_none=True)
             alpha_loss.backward()
             self.alpha_opt.step()
             with torch.no_grad():
-                self.log_alpha.clamp_(-20.0, 2.0)
+                self.log_alpha.clamp_(self._log_alpha_min, 2.0)
         self.policy.sync_numpy()
         self.iteration += 1
         var_ret = float(np.var(ret))

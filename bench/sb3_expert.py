@@ -1,8 +1,8 @@
 """An expert this project did not train: Stable-Baselines3 PPO, written as ailo demonstrations.
 
 Methods are checked with demonstrations from independent experts, not only from
-``ailo train-expert``'s. This trains SB3's PPO with the RL Zoo's published hyperparameters for the
-task (observation and reward normalization, 256-256 ReLU nets), evaluates it over 10 episodes
+``ailo train-expert``'s. This trains SB3's PPO (``--preset default``: SB3's own defaults; ``zoo``: the RL
+Zoo's tuned values), with observation and reward normalization, evaluates it over 10 episodes
 with its deterministic action in the unmodified env (raw returns), then records 10 rollouts and
 writes ``--transitions`` pairs ``(s, s')`` of raw observations in ailo's HDF5 schema (see
 docs/data-format.md), so ``ailo pretrain-red`` and ``ailo train`` read it like any other file.
@@ -26,14 +26,23 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 
-#: The RL Zoo's PPO hyperparameters (rl-baselines3-zoo, hyperparams/ppo.yml) per Gymnasium id.
-ZOO = {
-    "Hopper-v5": dict(n_steps=512, batch_size=32, gamma=0.999, learning_rate=9.80828e-05, ent_coef=0.00229519,
-                      clip_range=0.2, n_epochs=5, gae_lambda=0.99, max_grad_norm=0.7, vf_coef=0.835671),
-    "Walker2d-v5": dict(n_steps=512, batch_size=32, gamma=0.99, learning_rate=5.05041e-05, ent_coef=0.000585045,
-                        clip_range=0.1, n_epochs=20, gae_lambda=0.95, max_grad_norm=1.0, vf_coef=0.871923),
-    "HalfCheetah-v5": dict(n_steps=512, batch_size=64, gamma=0.98, learning_rate=2.0633e-05, ent_coef=0.000401762,
-                           clip_range=0.1, n_epochs=20, gae_lambda=0.92, max_grad_norm=0.8, vf_coef=0.58096),
+_ZOO_BIG = dict(log_std_init=-2, ortho_init=False, net_arch=dict(pi=[256, 256], vf=[256, 256]))
+#: Hyperparameters per preset and Gymnasium id: ``default`` is SB3's own PPO defaults (64-64 tanh
+#: nets, 2048 steps, minibatch 64, 10 epochs, lr 3e-4), the usual MuJoCo benchmark setting; ``zoo``
+#: the RL Zoo's tuned values (rl-baselines3-zoo, hyperparams/ppo.yml). Both with VecNormalize.
+PRESETS = {
+    "default": {env: dict(kwargs={}, policy={}) for env in ("Hopper-v5", "Walker2d-v5", "HalfCheetah-v5", "Ant-v5")},
+    "zoo": {
+        "Hopper-v5": dict(kwargs=dict(n_steps=512, batch_size=32, gamma=0.999, learning_rate=9.80828e-05,
+                                      ent_coef=0.00229519, clip_range=0.2, n_epochs=5, gae_lambda=0.99,
+                                      max_grad_norm=0.7, vf_coef=0.835671), policy=dict(_ZOO_BIG, relu=True)),
+        "Walker2d-v5": dict(kwargs=dict(n_steps=512, batch_size=32, gamma=0.99, learning_rate=5.05041e-05,
+                                        ent_coef=0.000585045, clip_range=0.1, n_epochs=20, gae_lambda=0.95,
+                                        max_grad_norm=1.0, vf_coef=0.871923), policy={}),
+        "HalfCheetah-v5": dict(kwargs=dict(n_steps=512, batch_size=64, gamma=0.98, learning_rate=2.0633e-05,
+                                           ent_coef=0.000401762, clip_range=0.1, n_epochs=20, gae_lambda=0.92,
+                                           max_grad_norm=0.8, vf_coef=0.58096), policy=dict(_ZOO_BIG, relu=True)),
+    },
 }
 
 
@@ -46,6 +55,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--out", type=Path, required=True, help="demonstrations (.h5) to write")
     ap.add_argument("--transitions", type=int, default=None, help="default: the task's (50; 1000 for humanoid)")
     ap.add_argument("--rollouts", type=int, default=10)
+    ap.add_argument("--preset", choices=list(PRESETS), default="default")
     args = ap.parse_args(argv)
 
     import gymnasium as gym
@@ -58,16 +68,20 @@ def main(argv: list[str] | None = None) -> None:
 
     torch.set_num_threads(1)
     spec = get_task(args.task)
-    if spec.env_id not in ZOO:
-        ap.error(f"no RL Zoo hyperparameters here for {spec.env_id}: use one of {', '.join(ZOO)}")
+    if spec.env_id not in PRESETS[args.preset]:
+        ap.error(f"no {args.preset} hyperparameters here for {spec.env_id}: use one of {', '.join(PRESETS[args.preset])}")
+    hp = PRESETS[args.preset][spec.env_id]
+    policy_kwargs = dict(hp["policy"])
+    if policy_kwargs.pop("relu", False):
+        policy_kwargs["activation_fn"] = torch.nn.ReLU
+    gamma = hp["kwargs"].get("gamma", 0.99)
     args.model.mkdir(parents=True, exist_ok=True)
     model_file, norm_file = args.model / "model.zip", args.model / "vecnormalize.pkl"
     if not model_file.exists():
-        env = VecNormalize(DummyVecEnv([lambda: gym.make(spec.env_id)]), gamma=ZOO[spec.env_id]["gamma"])
+        env = VecNormalize(DummyVecEnv([lambda: gym.make(spec.env_id)]), gamma=gamma)
         env.seed(args.seed)
-        model = PPO("MlpPolicy", env, seed=args.seed, device="cpu", verbose=0, **ZOO[spec.env_id],
-                    policy_kwargs=dict(log_std_init=-2, ortho_init=False, activation_fn=torch.nn.ReLU,
-                                       net_arch=dict(pi=[256, 256], vf=[256, 256])))
+        model = PPO("MlpPolicy", env, seed=args.seed, device="cpu", verbose=0, **hp["kwargs"],
+                    policy_kwargs=policy_kwargs)
         model.learn(total_timesteps=args.steps, progress_bar=False)
         model.save(model_file)
         env.save(str(norm_file))
@@ -98,7 +112,7 @@ def main(argv: list[str] | None = None) -> None:
     summary = {"task": spec.name, "env_id": spec.env_id, "steps": args.steps, "seed": args.seed,
                "returns": rets, "return_mean": float(np.mean(rets)), "return_std": float(np.std(rets)),
                "demos": str(args.out), "transitions": n, "pool_transitions": len(obs_pool),
-               "hyperparameters": ZOO[spec.env_id]}
+               "preset": args.preset, "hyperparameters": hp["kwargs"]}
     (args.model / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(json.dumps(summary, indent=2))
 

@@ -276,7 +276,9 @@ def test_learner_visits_the_expert_states_in_the_grid_world(tmp_path):
     demos = _grid_demos()
     red = pretrain_red(demos, REDConfig(epochs=400, folds=5, ensemble=5))
     cfg = TrainConfig(task="grid", mismatch="nodiag", algo="ailo", steps=60_000, seed=0, eval_every=0,
-                      ppo=PPOConfig(n_envs=4, n_steps=128, minibatch=128, lr=1e-3, init_alpha=1e-4),
+                      # alpha fixed and small: the episode ends on success, so a tuned entropy bonus would
+                      # pay for wandering (MaxEnt RL's survival bias; this test is about the reward)
+                      ppo=PPOConfig(n_envs=4, n_steps=128, minibatch=128, lr=1e-3, init_alpha=1e-4, alpha_lr=0.0),
                       algo_params={"disc-lr": 1e-3, "advisor-lr": 1e-3, "advisor-entropy": 0.05, "gp-coef": 1.0,
                                    "reward-form": "airl", "advisor-advantage": "centered"})
     tr = Trainer(cfg, demos, red)

@@ -364,3 +364,16 @@ def test_cli_trains_a_baseline(tmp_path):
                                    "--final-eval-episodes", "1", "--out", str(tmp_path / "run"), "--no-progress"])
     assert res.exit_code == 0, res.output
     assert (tmp_path / "run" / "curve.csv").is_file()
+
+
+def test_reward_forms_rise_with_the_logit_and_have_their_signs():
+    from ailo.rewards import REWARD_FORMS, reward_from_logits
+
+    logit = torch.linspace(-6, 6, 25)
+    r = {form: reward_from_logits(logit, form) for form in REWARD_FORMS}
+    for form, v in r.items():
+        assert (v[1:] > v[:-1]).all(), form                # more expert-like, more reward
+    assert (r["gail"] > 0).all()                           # -log(1 - D): a bonus for every step survived
+    assert (r["logd"] < 0).all()                           # log D: a cost for every step
+    torch.testing.assert_close(r["airl"], logit)           # log D - log(1 - D): the sign of the logit
+    torch.testing.assert_close(r["gail"] + r["logd"], logit)           # softplus(x) - softplus(-x) = x

@@ -14,7 +14,7 @@ def _batch(ppo, n_steps=64):
 
 def test_alpha_falls_when_entropy_is_above_target_and_rises_below():
     vec = VecEnv("hopper", "none", 1, seed=0)
-    for target, direction in ((-3.0, -1), (50.0, +1)):    # initial entropy is ~4.26 nats
+    for target, direction in ((-3.0, -1), (50.0, +1)):    # initial entropy: ~1.6 nats (at most 3 log 2)
         ppo = MaxEntPPO(vec.observation_space, vec.action_space,
                         PPOConfig(n_steps=64, minibatch=32, entropy_target=target))
         a0 = ppo.alpha
@@ -24,9 +24,33 @@ def test_alpha_falls_when_entropy_is_above_target_and_rises_below():
         assert np.sign(ppo.alpha - a0) == direction
 
 
+def test_alpha_holds_the_applied_actions_entropy_at_its_target():
+    # a reward that pays for one action everywhere narrows the policy without end; with alpha tuned
+    # toward the target the squashed policy's entropy comes back to it and stays near it, with the
+    # entropy term in the reward (the default) or in the loss
+    vec = VecEnv("hopper", "none", 1, seed=0)
+    vec.reset()
+    ends = {}
+    for alpha_lr, bonus in ((0.0, "reward"), (0.05, "reward"), (0.05, "loss")):
+        ppo = MaxEntPPO(vec.observation_space, vec.action_space,
+                        PPOConfig(n_steps=256, minibatch=64, epochs=4, lr=3e-3, entropy_target=0.0, init_alpha=1e-3,
+                                  alpha_lr=alpha_lr, entropy_bonus=bonus))
+        rng = np.random.default_rng(0)
+        trace = []
+        for _ in range(120):
+            batch = collect(vec, ppo.policy, ppo.normalize, 256, rng)
+            reward = -np.square(batch.act - 0.3).sum(-1)
+            trace.append(ppo.update(batch, reward, rng)["entropy"])
+        ends[alpha_lr, bonus] = float(np.mean(trace[-40:]))
+    assert ends[0.0, "reward"] < -2.0, ends                # alpha fixed at 1e-3: far below the target
+    assert abs(ends[0.05, "reward"]) < 0.6, ends           # tuned alpha: back at the target
+    assert abs(ends[0.05, "loss"]) < 0.6, ends
+
+
 def test_shaped_reward_subtracts_alpha_log_pi():
     vec = VecEnv("hopper", "none", 1, seed=0)
-    ppo = MaxEntPPO(vec.observation_space, vec.action_space, PPOConfig(n_steps=64, minibatch=32, init_alpha=0.5))
+    ppo = MaxEntPPO(vec.observation_space, vec.action_space, PPOConfig(n_steps=64, minibatch=32, init_alpha=0.5,
+                                                                       entropy_bonus="reward"))
     batch = _batch(ppo)
     shaped = ppo.shaped_reward(batch, batch.env_reward)
     np.testing.assert_allclose(shaped, batch.env_reward - 0.5 * batch.logp, rtol=1e-6)

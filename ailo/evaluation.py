@@ -13,28 +13,24 @@ that only survives for one that imitates. :data:`STANDING_FRACTION` sets the fla
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
 
-from ailo.rollout import VecEnv, eval_env_seed
+from ailo.vec_env import Episodes, VecEnv, eval_env_seed, run_episodes
 
 #: A learner "only survives" when its forward-progress return is below this fraction of its
 #: return (the Hopper expert's is about 0.75; standing still's is 0).
 STANDING_FRACTION = 0.1
 
 
-@dataclass
-class EvalResult:
-    """What one evaluation measured, per episode."""
+class EvalResult(Episodes):
+    """What one evaluation measured, per episode (:class:`ailo.vec_env.Episodes`), and its summary."""
 
-    returns: np.ndarray
-    lengths: np.ndarray
-    forward: np.ndarray | None
-    """Summed ``reward_forward`` of each episode (None where the env does not report it)."""
-    episodes: list = field(default_factory=list)
-    """With ``record``: ``(obs, next_obs)`` arrays of each episode."""
+    @property
+    def episodes(self) -> list:
+        """``(obs, next_obs)`` arrays of each recorded episode."""
+        return [(t["obs"], t["next_obs"]) for t in self.transitions]
 
     @property
     def standing(self) -> bool:
@@ -66,33 +62,9 @@ class Evaluator:
 
     def run(self, policy, normalize: Callable[[np.ndarray], np.ndarray], record: bool = False) -> EvalResult:
         """Every episode of ``policy``'s mean action to its end (termination or the time limit)."""
-        vec = self.vec
-        traj: list[list] = [[] for _ in range(vec.n)]
-        obs = np.stack([env.reset(seed=eval_env_seed(self.seed, k))[0] for k, env in enumerate(vec.envs)])
-        ret = np.zeros(vec.n)
-        fwd = np.zeros(vec.n)
-        has_forward = True
-        length = np.zeros(vec.n, dtype=np.int64)
-        alive = np.ones(vec.n, dtype=bool)
-        while alive.any():
-            idx = np.flatnonzero(alive)
-            raw, _ = policy.act_np(normalize(obs[idx]), None)
-            act = vec.env_action(policy.applied_np(raw))
-            for j, i in enumerate(idx):
-                o, r, term, _, info = vec.envs[i].step(act[j])
-                if record:
-                    traj[i].append((obs[i].copy(), np.asarray(o, dtype=np.float64).copy()))
-                obs[i] = o
-                ret[i] += r
-                if "reward_forward" in info:
-                    fwd[i] += float(info["reward_forward"])
-                else:
-                    has_forward = False
-                length[i] += 1
-                if term or length[i] >= vec.max_steps:
-                    alive[i] = False
-        episodes = [(np.array([p[0] for p in t]), np.array([p[1] for p in t])) for t in traj] if record else []
-        return EvalResult(ret, length, fwd if has_forward else None, episodes)
+        ep = run_episodes(self.vec.envs, policy, normalize, [eval_env_seed(self.seed, k) for k in range(self.episodes)],
+                          self.vec.max_steps, record=record)
+        return EvalResult(ep.returns, ep.lengths, ep.forward, ep.transitions)
 
     def close(self) -> None:
         self.vec.close()

@@ -103,6 +103,11 @@ class Policy(nn.Module):
     kind: str
     body: nn.Sequential
 
+    def load_state_dict(self, state_dict, strict: bool = True, assign: bool = False):
+        out = super().load_state_dict(state_dict, strict=strict, assign=assign)
+        self.sync_numpy()        # the NumPy acting path follows the loaded weights
+        return out
+
     def sync_numpy(self) -> None:
         """Copy the current weights into the NumPy acting path."""
         self._np = [(m.weight.detach().double().numpy().T.copy(), m.bias.detach().double().numpy().copy())

@@ -135,6 +135,8 @@ class MaxEntPPO:
         self.ret_acc = np.zeros(cfg.n_envs)
         self.total_iterations = max(1, int(total_iterations))
         self.iteration = 0
+        self.bc_opt: torch.optim.Optimizer | None = None
+        """Behavioural cloning's optimizer (:meth:`clone`), created on first use."""
 
     @property
     def alpha(self) -> float:
@@ -142,6 +144,41 @@ class MaxEntPPO:
 
     def normalize(self, obs: np.ndarray) -> np.ndarray:
         return self.obs_norm.normalize(obs) if self.cfg.normalize_obs else obs
+
+    def observe(self, obs: np.ndarray) -> None:
+        """Update the observation normalizer with raw observations (what :meth:`update` does first)."""
+        if self.cfg.normalize_obs:
+            self.obs_norm.update(obs)
+
+    def clone(self, obs: np.ndarray, actions: np.ndarray, updates: int, batch: int, lr: float,
+              rng: np.random.Generator, log_std_min: float | None = None) -> float:
+        """Behavioural cloning: ``updates`` Adam steps (lr ``lr``, minibatches of ``batch`` drawn with
+        replacement) maximizing the policy's likelihood of the applied ``actions`` at raw ``obs``;
+        the log-std is floored at ``log_std_min`` after each. Returns the mean negative log-likelihood.
+        The optimizer is the policy's own, kept across calls (and in checkpoints)."""
+        policy = self.policy
+        if self.bc_opt is None:
+            self.bc_opt = torch.optim.Adam(policy.parameters(), lr=lr)
+        x = torch.as_tensor(self.normalize(obs), dtype=torch.float32)
+        y = torch.as_tensor(policy.raw_from_applied(actions), dtype=torch.float32)
+        total = 0.0
+        for _ in range(updates):
+            idx = torch.as_tensor(rng.integers(0, len(x), batch))
+            loss = -policy.log_prob(x[idx], y[idx]).mean()
+            self.bc_opt.zero_grad(set_to_none=True)
+            loss.backward()
+            self.bc_opt.step()
+            if log_std_min is not None and hasattr(policy, "log_std"):
+                with torch.no_grad():
+                    policy.log_std.clamp_(min=log_std_min)
+            total += float(loss.detach())
+        policy.sync_numpy()
+        return total / updates
+
+    @property
+    def log_std(self) -> float | None:
+        """The Gaussian policy's mean log-std (None for a categorical policy)."""
+        return float(self.policy.log_std.detach().mean()) if hasattr(self.policy, "log_std") else None
 
     def mean_action(self, obs: np.ndarray) -> np.ndarray:
         """The learner's mean (evaluation) action at raw observations ``obs``, as the env applies it."""
@@ -267,6 +304,7 @@ class MaxEntPPO:
             "ret_norm": self.ret_norm.state_dict(),
             "ret_acc": self.ret_acc.copy(),
             "iteration": self.iteration,
+            "bc_opt": self.bc_opt.state_dict() if self.bc_opt is not None else None,
         }
 
     def load_state_dict(self, state: dict) -> None:
@@ -280,4 +318,7 @@ class MaxEntPPO:
         self.ret_norm.load_state_dict(state["ret_norm"])
         self.ret_acc = np.array(state["ret_acc"], dtype=np.float64)
         self.iteration = int(state["iteration"])
+        if state.get("bc_opt") is not None:
+            self.bc_opt = torch.optim.Adam(self.policy.parameters())
+            self.bc_opt.load_state_dict(state["bc_opt"])
         self.policy.sync_numpy()

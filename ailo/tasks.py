@@ -1,4 +1,4 @@
-"""Task registry and dynamics mismatch (SPEC section 2).
+"""Task registry and dynamics mismatch.
 
 A *task* names an environment; a *mismatch* is a string such as ``heavy``, ``drag:3`` or
 ``heavy:1.5+drag:3`` that turns the expert's MDP (e-MDP) into the learner's (l-MDP). Both are
@@ -33,16 +33,16 @@ import numpy as np
 from ailo.errors import AiloError
 from ailo.gridworld import GridWorld
 
+import mujoco
+
 # MuJoCo writes warnings to MUJOCO_LOG.TXT in the working directory unless a handler is set;
 # route them to Python's warnings so no stage leaves that file behind.
 try:  # pragma: no cover - depends on the mujoco build
     import warnings
 
-    import mujoco
-
     mujoco.set_mju_user_warning(lambda msg: warnings.warn(f"MuJoCo: {msg}", RuntimeWarning, stacklevel=1))
-except Exception:  # noqa: BLE001
-    mujoco = None  # type: ignore[assignment]
+except (AttributeError, TypeError):  # a build without the hook: warnings go to MUJOCO_LOG.TXT
+    pass
 
 
 @dataclass(frozen=True)
@@ -210,8 +210,8 @@ def physical_parameters(env: gym.Env) -> dict:
 def make_env(task: TaskSpec | str, mismatch: Mismatch | str = "none") -> gym.Env:
     """Create one un-wrapped environment of ``task`` with ``mismatch`` applied.
 
-    Time limits are enforced by :class:`ailo.vec_env.VecEnv`, not by a Gymnasium wrapper, so the
-    returned env never truncates by itself.
+    Time limits are enforced by :class:`ailo.vec_env.VecEnv` (and :func:`ailo.vec_env.run_episodes`),
+    not by a Gymnasium wrapper, so the returned env never truncates by itself.
     """
     task = get_task(task) if isinstance(task, str) else task
     mm = parse_mismatch(mismatch, task) if isinstance(mismatch, str) else mismatch
@@ -255,35 +255,3 @@ def set_state_from_obs(env: gym.Env, task: TaskSpec, obs: np.ndarray) -> np.ndar
     qvel = np.asarray(obs[nq - k: nq - k + nv], dtype=np.float64)
     base.set_state(qpos, qvel)
     return np.asarray(base._get_obs(), dtype=np.float64)
-
-
-# -- exact state capture (for resuming a killed run) ----------------------------------------------
-
-def get_env_state(env: gym.Env) -> dict:
-    """Everything needed to continue ``env`` bit-for-bit: physics state and the env's RNG."""
-    base = env.unwrapped
-    state: dict = {"np_random": _rng_state(base.np_random)}
-    if isinstance(base, GridWorld):
-        state["grid"] = base.get_state()
-    else:
-        spec = mujoco.mjtState.mjSTATE_INTEGRATION
-        buf = np.empty(mujoco.mj_stateSize(base.model, spec), dtype=np.float64)
-        mujoco.mj_getState(base.model, base.data, buf, spec)
-        state["mj_state"] = buf
-    return state
-
-
-def set_env_state(env: gym.Env, state: dict) -> None:
-    base = env.unwrapped
-    base.np_random.bit_generator.state = state["np_random"]
-    if isinstance(base, GridWorld):
-        base.set_state_dict(state["grid"])
-    else:
-        spec = mujoco.mjtState.mjSTATE_INTEGRATION
-        # No mj_forward: the next mj_step recomputes every derived quantity from this state, and the
-        # pending observation is restored by the caller.
-        mujoco.mj_setState(base.model, base.data, np.asarray(state["mj_state"], dtype=np.float64), spec)
-
-
-def _rng_state(gen: np.random.Generator) -> dict:
-    return gen.bit_generator.state

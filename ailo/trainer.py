@@ -20,12 +20,14 @@ import numpy as np
 import torch
 
 from ailo.algorithms import Context, build_params, get_algorithm
+from ailo.algorithms.base import INPUTS
 from ailo.checkpoint import atomic_write, load_state, save_state
 from ailo.demos import Demos
 from ailo.errors import AiloError
 from ailo.evaluation import Evaluator
 from ailo.ppo import MaxEntPPO, PPOConfig
-from ailo.rollout import collect, make_vec_env
+from ailo.rollout import collect
+from ailo.vec_env import make_vec_env
 from ailo.tasks import get_task, make_env, parse_mismatch
 
 
@@ -84,10 +86,10 @@ class Trainer:
         self.mismatch = parse_mismatch(cfg.mismatch, self.spec)
         algo_cls = get_algorithm(cfg.algo)
         params = build_params(algo_cls.Params, cfg.algo_params)
-        if algo_cls.needs_demos and demos is None:
-            raise AiloError(f"algorithm {cfg.algo!r} imitates demonstrations: pass --demos FILE.h5")
-        if algo_cls.needs_red and red is None:
-            raise AiloError(f"algorithm {cfg.algo!r} needs a pretrained RED: run `ailo pretrain-red` and pass --red DIR")
+        given = {"demos": demos, "red": red}
+        for need in algo_cls.requires:
+            if given.get(need) is None:
+                raise AiloError(f"algorithm {cfg.algo!r} needs {INPUTS[need]}")
         torch.manual_seed(cfg.seed)
         self.rng = np.random.default_rng(cfg.seed)
         self.torch_gen = torch.Generator().manual_seed(cfg.seed)

@@ -58,7 +58,7 @@ def run_training(cfg: TrainConfig, out: str | Path, demos=None, red=None, resume
         save_policy(out / "policy", trainer.ppo.policy, trainer.ppo.obs_norm if cfg.ppo.normalize_obs else None,
                     {"task": cfg.task, "mismatch": str(trainer.mismatch), "algo": cfg.algo, "seed": cfg.seed,
                      "env_steps": trainer.env_steps})
-        if cfg.algo == "rl" and trainer.best is not None:
+        if trainer.algo.true_reward and trainer.best is not None:
             # true-reward runs (experts, the oracle) may select by evaluation return
             best = make_policy(trainer.vec.observation_space, trainer.vec.action_space, cfg.ppo.hidden, cfg.ppo.policy)
             best.load_state_dict(trainer.best["policy"])

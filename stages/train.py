@@ -30,7 +30,7 @@ def train(algo: str, task: str, mismatch: str, out: str | Path, demos: str | Pat
           checkpoint_every: int = 10, resume: bool = False, show_progress: bool = True) -> dict:
     cls = get_algorithm(algo)
     d = read_demos(demos) if demos is not None else None
-    r = load_red(red) if (red is not None and cls.needs_red) else None
+    r = load_red(red) if (red is not None and "red" in cls.requires) else None
     cfg = TrainConfig(task=task, mismatch=mismatch, algo=algo, steps=steps, seed=seed, ppo=ppo_config(ppo),
                       algo_params=scoped_params(algo, params), eval_every=eval_every, eval_episodes=eval_episodes,
                       final_eval_episodes=final_eval_episodes, checkpoint_every=checkpoint_every)

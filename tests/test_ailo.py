@@ -254,8 +254,8 @@ def test_lr_anneal_decays_every_own_optimizer_on_ppos_schedule_and_resumes_exact
     for _ in range(3):
         a.step()
         lrs.append([g["lr"] for opt, _ in a.algo.optimizers() for g in opt.param_groups])
-    # set before each iteration to base * (1 - i / 3): f and D' at disc-lr, the advisor at advisor-lr
-    np.testing.assert_allclose(lrs, [[1e-4 * f, 1e-4 * f, 1e-3 * f] for f in (1.0, 2 / 3, 1 / 3)], rtol=1e-12)
+    # set before each iteration to base * (1 - i / 3): the advisor at advisor-lr, f and D' at disc-lr
+    np.testing.assert_allclose(lrs, [[1e-3 * f, 1e-4 * f, 1e-4 * f] for f in (1.0, 2 / 3, 1 / 3)], rtol=1e-12)
     b = Trainer(cfg(), demos, red)
     b.step()
     b.save_checkpoint(tmp_path / "ck")

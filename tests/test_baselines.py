@@ -14,7 +14,8 @@ from ailo.demos import Demos
 from ailo.gridworld import DiagonalExpert
 from ailo.nets import GaussianPolicy
 from ailo.ppo import MaxEntPPO, PPOConfig
-from ailo.rollout import Batch, VecEnv, collect
+from ailo.rollout import Batch, collect
+from ailo.vec_env import VecEnv
 from ailo.trainer import TrainConfig, Trainer
 from conftest import same_rows
 
@@ -299,7 +300,7 @@ def tiny(algo, task="hopper", mismatch="heavy", seed=0, iterations=3):
 
 def test_registry_has_every_baseline():
     for name, cls in zip(ALGOS, (GAIfO, VAIL, BCO, I2L)):
-        assert get_algorithm(name) is cls and cls.name == name and cls.needs_demos
+        assert get_algorithm(name) is cls and cls.name == name and "demos" in cls.requires
 
 
 @pytest.mark.parametrize("algo", ALGOS)

@@ -48,7 +48,8 @@ def pinned_run(algo: str) -> dict:
 
 def _close(a, b, path: str, diffs: list) -> None:
     if isinstance(a, dict):
-        assert isinstance(b, dict) and a.keys() == b.keys(), (path, sorted(set(a) ^ set(b)))
+        # a new metric column may appear; every pinned one must be there, with its value
+        assert isinstance(b, dict) and a.keys() <= b.keys(), (path, sorted(set(a) - set(b)))
         for k in a:
             _close(a[k], b[k], f"{path}.{k}", diffs)
     elif isinstance(a, list):

@@ -1,7 +1,8 @@
 import numpy as np
 
 from ailo.ppo import MaxEntPPO, PPOConfig
-from ailo.rollout import VecEnv, collect
+from ailo.rollout import collect
+from ailo.vec_env import VecEnv
 from ailo.trainer import TrainConfig, Trainer
 from conftest import same_rows
 

@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 
 from ailo.nets import GaussianPolicy, RunningNorm
-from ailo.rollout import VecEnv, collect, eval_env_seed, gae, train_env_seed
+from ailo.rollout import collect, gae
+from ailo.vec_env import VecEnv, eval_env_seed, train_env_seed
 
 
 def test_gae_matches_hand_computation():
@@ -92,7 +93,7 @@ def test_vec_env_state_round_trip_is_exact():
 
 
 def test_parallel_vec_env_gives_the_same_rollout_and_state():
-    from ailo.rollout import make_vec_env
+    from ailo.vec_env import make_vec_env
 
     pol = GaussianPolicy(11, 3, log_std_init=0.5)
     norm = RunningNorm(11).normalize

@@ -1,36 +1,45 @@
-"""Algorithm registry: ``--algo NAME`` looks the class up here."""
+"""Algorithm registry: ``--algo NAME`` looks the class up here; :func:`register` adds one."""
 
 from __future__ import annotations
 
 from ailo.algorithms.base import Algorithm, Context, build_params
 from ailo.errors import AiloError
 
+_REGISTRY: dict[str, type[Algorithm]] = {}
 
-def _registry() -> dict[str, type[Algorithm]]:
+
+def register(cls: type[Algorithm]) -> type[Algorithm]:
+    """Make ``cls`` available as ``--algo cls.name`` (usable as a class decorator)."""
+    _REGISTRY[cls.name] = cls
+    return cls
+
+
+def _builtin() -> None:
+    if _REGISTRY:
+        return
+    from ailo.algorithms.ailo import AILO
+    from ailo.algorithms.bco import BCO
+    from ailo.algorithms.gaifo import GAIfO
+    from ailo.algorithms.i2l import I2L
     from ailo.algorithms.rl import RL
+    from ailo.algorithms.vail import VAIL
 
-    algos: dict[str, type[Algorithm]] = {"rl": RL}
-    for module, cls in (("ailo", "AILO"), ("gaifo", "GAIfO"), ("vail", "VAIL"), ("bco", "BCO"), ("i2l", "I2L")):
-        try:
-            mod = __import__(f"ailo.algorithms.{module}", fromlist=[cls])
-        except ModuleNotFoundError as e:
-            if e.name != f"ailo.algorithms.{module}":
-                raise
-            continue
-        algos[module] = getattr(mod, cls)
-    return algos
+    for cls in (GAIfO, VAIL, I2L, BCO, AILO, RL):     # the order of reports
+        register(cls)
 
 
 def algorithm_names() -> list[str]:
-    return list(_registry())
+    """Registered algorithms, the built-in ones in the order reports list them."""
+    _builtin()
+    return list(_REGISTRY)
 
 
 def get_algorithm(name: str) -> type[Algorithm]:
-    algos = _registry()
+    _builtin()
     try:
-        return algos[name]
+        return _REGISTRY[name]
     except KeyError:
-        raise AiloError(f"unknown algorithm {name!r}: use one of {', '.join(algos)}") from None
+        raise AiloError(f"unknown algorithm {name!r}: use one of {', '.join(_REGISTRY)}") from None
 
 
-__all__ = ["Algorithm", "Context", "build_params", "get_algorithm", "algorithm_names"]
+__all__ = ["Algorithm", "Context", "build_params", "get_algorithm", "algorithm_names", "register"]

@@ -1,11 +1,10 @@
-"""What the adversarial baselines (``gaifo``, ``vail``, ``i2l``) share beyond :mod:`ailo.rewards`.
+"""The adversarial family's life cycle, shared by GAIfO, VAIL, I2L and AILO's reward nets.
 
-* :class:`DiscParams`: the reward-net family's hyperparameters (SPEC section 3), with the same
-  defaults as :class:`ailo.algorithms.ailo.AILOParams`, so a comparison differs only in the algorithm.
-* :func:`action_inputs`: how a ``(s, a)`` discriminator sees this task's actions (one-hot for the
-  grid world's discrete actions, the raw vector otherwise).
-* :func:`batch_reward`: a discriminator's logits on a batch turned into the learner's ``(T, N)`` reward.
-* :func:`disc_metrics`: the metric columns of one :func:`ailo.rewards.train_classifier` call.
+:class:`Adversarial` owns what every discriminator-based method repeats: the demonstrations'
+fixed state normalizer, building nets of the shared reward-net family, their optimizers
+(registered for ``lr_anneal``), one training call per net and iteration, and the learner's reward
+from a logit. A method subclasses it, lists its ``state`` and implements :meth:`build` (its nets
+and fixed expert inputs), :meth:`update_models` and :meth:`reward` (docs/extending.md).
 """
 
 from __future__ import annotations
@@ -16,14 +15,15 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from ailo.algorithms.base import Algorithm, Context
 from ailo.errors import AiloError
-from ailo.rewards import REWARD_FORMS, DiscStats, reward_from_logits
+from ailo.rewards import REWARD_FORMS, DiscStats, Discriminator, reward_from_logits, train_classifier
 from ailo.rollout import Batch
 
 
 @dataclass
 class DiscParams:
-    """The discriminator / reward network of SPEC section 3 (defaults as in AILOParams)."""
+    """The discriminator / reward network family: the same defaults for every adversarial method."""
 
     disc_lr: float = 1e-4
     """Adam learning rate of the discriminator."""
@@ -57,16 +57,52 @@ def action_inputs(act_space: gym.Space) -> tuple[int, int | None]:
     return int(act_space.shape[0]), None
 
 
-def batch_reward(logit: np.ndarray, form: str, batch: Batch) -> np.ndarray:
-    """``reward_form(logit)`` reshaped to the batch's ``(T, N)`` layout."""
-    r = reward_from_logits(torch.as_tensor(logit), form).numpy()
-    return r.reshape(batch.n_steps, batch.n_envs)
+def disc_metrics(st: DiscStats, real: str = "expert", prefix: str = "disc") -> dict:
+    """The BCE part of the loss, the accuracy on each class and the R1 penalty, as plain floats."""
+    return {f"{prefix}_loss": float(st.loss), f"{prefix}_acc_{real}": float(st.acc_real),
+            f"{prefix}_acc_learner": float(st.acc_fake), f"{prefix}_grad_penalty": float(st.grad_penalty)}
 
 
-def disc_metrics(st: DiscStats, real: str = "expert") -> dict:
-    """``disc_loss`` (the BCE part), accuracy on each class and the R1 penalty, as plain floats."""
-    return {"disc_loss": float(st.loss), f"disc_acc_{real}": float(st.acc_real),
-            "disc_acc_learner": float(st.acc_fake), "disc_grad_penalty": float(st.grad_penalty)}
+class Adversarial(Algorithm):
+    """Base of the discriminator-based methods; see the module docstring."""
+
+    Params = DiscParams
+
+    def __init__(self, ctx: Context, params: DiscParams):
+        super().__init__(ctx, params)
+        params.check()
+        self.demos = ctx.demos
+        self.norm = ctx.demos.state_normalizer()
+        self.obs_dim = ctx.obs_space.shape[0]
+        self.act_dim, self.n_actions = action_inputs(ctx.act_space)
+        self.build()
+
+    def build(self) -> None:
+        """Create the method's nets, optimizers and fixed expert inputs."""
+        raise NotImplementedError
+
+    # -- shared pieces --------------------------------------------------------------------------
+    def discriminator(self, use_state: bool = True, use_action: bool = False, use_next_state: bool = False,
+                      hidden=None, out_dim: int = 1) -> Discriminator:
+        """A net of the shared family on the chosen inputs, states through the demos' normalizer."""
+        return Discriminator(self.obs_dim, self.act_dim, self.norm, use_state=use_state, use_action=use_action,
+                             use_next_state=use_next_state, hidden=hidden or self.p.disc_hidden,
+                             n_actions=self.n_actions if use_action else None, out_dim=out_dim)
+
+    def expert_states(self) -> np.ndarray:
+        """Every state of the demonstrations: their ``s`` and their ``s'``."""
+        return np.concatenate([self.demos.observations, self.demos.next_observations]).astype(np.float64)
+
+    def fit(self, net: torch.nn.Module, opt: torch.optim.Optimizer, x_real: torch.Tensor, x_fake: torch.Tensor,
+            **kw) -> DiscStats:
+        """One iteration's training of ``net`` (real = 1, fake = 0) with the family's settings."""
+        p = self.p
+        return train_classifier(net, opt, x_real, x_fake, p.disc_updates, p.disc_batch, p.gp_coef, self.ctx.rng, **kw)
+
+    def reward_from(self, logit: np.ndarray, batch: Batch) -> np.ndarray:
+        """``reward_form(logit)`` in the batch's ``(T, N)`` layout."""
+        r = reward_from_logits(torch.as_tensor(logit), self.p.reward_form).numpy()
+        return r.reshape(batch.n_steps, batch.n_envs)
 
 
-__all__ = ["DiscParams", "action_inputs", "batch_reward", "disc_metrics"]
+__all__ = ["Adversarial", "DiscParams", "action_inputs", "disc_metrics"]

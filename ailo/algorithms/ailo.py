@@ -53,12 +53,10 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from ailo.algorithms.adversarial import DiscParams, action_inputs, batch_reward
-from ailo.algorithms.base import Algorithm, Context
+from ailo.algorithms.adversarial import Adversarial, DiscParams, disc_metrics
 from ailo.errors import AiloError
 from ailo.nets import make_policy
 from ailo.tasks import set_state_from_obs
-from ailo.rewards import Discriminator, make_optimizer, train_classifier
 from ailo.rollout import Batch
 
 IS_MODES = ("self-normalized", "clipped", "plain")
@@ -153,56 +151,47 @@ def advisor_surrogate(logp_adv: torch.Tensor, logp_beh: torch.Tensor, log_state_
                   "advisor_objective": objective, "is_log_w_mean": float(log_w.mean())}
 
 
-class AILO(Algorithm):
+class AILO(Adversarial):
     name = "ailo"
-    needs_red = True
     Params = AILOParams
+    requires = ("demos", "red")
+    state = ("advisor", "advisor_opt", "f", "f_opt", "d_state", "d_state_opt")
+    scores_episodes = True
 
-    def __init__(self, ctx: Context, params: AILOParams):
-        super().__init__(ctx, params)
-        params.check()
-        demos, p = ctx.demos, params
-        self.norm = demos.state_normalizer()
-        obs_dim = ctx.obs_space.shape[0]
+    def build(self) -> None:
+        p, ctx = self.p, self.ctx
         self.advisor = make_policy(ctx.obs_space, ctx.act_space, p.advisor_hidden, ctx.policy_kind)
-        self.advisor_opt = torch.optim.Adam(self.advisor.parameters(), lr=p.advisor_lr)
-        act_dim, n_actions = action_inputs(ctx.act_space)
+        self.advisor_opt = self.adam(self.advisor, p.advisor_lr)
         # f_omega sees the action the env applies, for advisor and learner alike
-        self.f = Discriminator(obs_dim, act_dim, self.norm, use_state=True, use_action=True,
-                               hidden=p.disc_hidden, n_actions=n_actions)
-        self.f_opt = make_optimizer(self.f, p.disc_lr)
-        self.d_state = Discriminator(obs_dim, act_dim, self.norm, use_state=True, hidden=p.disc_hidden)
-        self.d_state_opt = make_optimizer(self.d_state, p.disc_lr)
-        self.expert_states = np.concatenate([demos.observations, demos.next_observations]).astype(np.float64)
-        self.x_expert_states = self.d_state.features(self.expert_states)      # D' real class: fixed
-        self.expert_t = torch.as_tensor(self.norm.normalize(self.expert_states), dtype=torch.float32)
+        self.f = self.discriminator(use_action=True)
+        self.f_opt = self.adam(self.f, p.disc_lr)
+        self.d_state = self.discriminator()
+        self.d_state_opt = self.adam(self.d_state, p.disc_lr)
+        self.expert_s = self.expert_states()
+        self.x_expert_states = self.d_state.features(self.expert_s)      # D' real class: fixed
+        self.expert_t = torch.as_tensor(self.norm.normalize(self.expert_s), dtype=torch.float32)
         self.red = ctx.red
-        if self.red.obs_dim != obs_dim:
-            raise AiloError(f"RED was trained on obs_dim {self.red.obs_dim}, the task has {obs_dim}: "
+        if self.red.obs_dim != self.obs_dim:
+            raise AiloError(f"RED was trained on obs_dim {self.red.obs_dim}, the task has {self.obs_dim}: "
                             f"pretrain RED on demonstrations of this task")
 
     # -- steps 2 and 3 --------------------------------------------------------------------------
     def advisor_pairs(self) -> tuple[np.ndarray, np.ndarray]:
         """``(s_e, a ~ pi~(.|s_e))``, ``advisor_actions`` samples per expert state (applied actions)."""
-        s = np.repeat(self.expert_states, self.p.advisor_actions, axis=0)
+        s = np.repeat(self.expert_s, self.p.advisor_actions, axis=0)
         raw, _ = self.advisor.act_np(self.norm.normalize(s), self.ctx.rng)
         return s, self.advisor.applied_np(raw).reshape(len(s), -1)
 
     def update_models(self, batch: Batch) -> dict:
-        p, rng = self.p, self.ctx.rng
         s, a = batch.flat("obs"), batch.flat("act")
-        st = train_classifier(self.d_state, self.d_state_opt, self.x_expert_states, self.d_state.features(s),
-                              p.disc_updates, p.disc_batch, p.gp_coef, rng)
+        st = self.fit(self.d_state, self.d_state_opt, self.x_expert_states, self.d_state.features(s))
         s_adv, a_adv = self.advisor_pairs()
-        fs = train_classifier(self.f, self.f_opt, self.f.features(s_adv, a_adv), self.f.features(s, a),
-                              p.disc_updates, p.disc_batch, p.gp_coef, rng)
-        return {"d_state_loss": st.loss, "d_state_acc_expert": st.acc_real, "d_state_acc_learner": st.acc_fake,
-                "f_loss": fs.loss, "f_acc_advisor": fs.acc_real, "f_acc_learner": fs.acc_fake,
-                "f_grad_penalty": fs.grad_penalty}
+        fs = self.fit(self.f, self.f_opt, self.f.features(s_adv, a_adv), self.f.features(s, a))
+        return {**disc_metrics(st, prefix="d_state"), **disc_metrics(fs, real="advisor", prefix="f")}
 
     # -- step 4 ---------------------------------------------------------------------------------
     def reward(self, batch: Batch) -> np.ndarray:
-        return batch_reward(self.f.logits(batch.flat("obs"), batch.flat("act")), self.p.reward_form, batch)
+        return self.reward_from(self.f.logits(batch.flat("obs"), batch.flat("act")), batch)
 
     # -- step 5 ---------------------------------------------------------------------------------
     def after_policy(self, batch: Batch) -> dict:
@@ -238,16 +227,14 @@ class AILO(Algorithm):
     def action_gap(self) -> float:
         """Mean distance between the advisor's and the learner's mean applied actions at the expert
         states (how far the advisor's advice is from what the learner does there)."""
-        learner = self.ctx.ppo.mean_action(self.expert_states)
-        advisor = self.advisor.applied_np(self.advisor.act_np(self.norm.normalize(self.expert_states), None)[0])
+        learner = self.ctx.ppo.mean_action(self.expert_s)
+        advisor = self.advisor.applied_np(self.advisor.act_np(self.norm.normalize(self.expert_s), None)[0])
         return float(np.linalg.norm(np.asarray(learner, np.float64) - np.asarray(advisor, np.float64), axis=-1).mean())
 
     def extra_policies(self) -> dict:
         return {"advisor": (self.advisor, self.norm)}
 
     # -- diagnostics (reporting only) -----------------------------------------------------------
-    scores_episodes = True
-
     def episode_metrics(self, episodes: list) -> dict:
         """Mean r_RED of a policy's closed-loop transitions in the l-MDP."""
         s = np.concatenate([e[0] for e in episodes])
@@ -275,24 +262,5 @@ class AILO(Algorithm):
                 nxt.append(env.step(a)[0])
             out[f"{name}_red_onestep"] = float(self.red.score(s_e, np.array(nxt)).mean())
         return out
-
-    def optimizers(self) -> list:
-        return [(self.f_opt, self.p.disc_lr), (self.d_state_opt, self.p.disc_lr), (self.advisor_opt, self.p.advisor_lr)]
-
-    # -- state ----------------------------------------------------------------------------------
-    def state_dict(self) -> dict:
-        return {"advisor": self.advisor.state_dict(), "advisor_opt": self.advisor_opt.state_dict(),
-                "f": self.f.state_dict(), "f_opt": self.f_opt.state_dict(),
-                "d_state": self.d_state.state_dict(), "d_state_opt": self.d_state_opt.state_dict()}
-
-    def load_state_dict(self, state: dict) -> None:
-        self.advisor.load_state_dict(state["advisor"])
-        self.advisor_opt.load_state_dict(state["advisor_opt"])
-        self.f.load_state_dict(state["f"])
-        self.f_opt.load_state_dict(state["f_opt"])
-        self.d_state.load_state_dict(state["d_state"])
-        self.d_state_opt.load_state_dict(state["d_state_opt"])
-        self.advisor.sync_numpy()
-
 
 __all__ = ["AILO", "AILOParams", "advisor_surrogate", "importance_weights"]

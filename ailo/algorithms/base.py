@@ -9,8 +9,8 @@
     m      |= algo.after_policy(batch)       # e.g. AILO's advisor update
 
 An algorithm subclasses :class:`Algorithm`, declares its hyperparameters as a dataclass
-(``Params``), and implements only what differs. Its networks and optimizers are returned by
-``state_dict`` so a checkpoint holds them.
+(``Params``), the inputs it needs (``requires``), the attributes that make up its state
+(``state``, saved and restored generically) and implements only what differs.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ class Context:
     torch_gen: torch.Generator
     demos: Demos | None = None
     red: Any = None
-    """A frozen :class:`ailo.red.RED` (AILO only)."""
+    """A frozen :class:`ailo.red.RED`, for algorithms that require ``"red"``."""
     policy_kind: str = "tanh"
     """The learner's continuous-action policy family (``PPOConfig.policy``), for policies an
     algorithm builds of its own (AILO's advisor)."""
@@ -54,15 +54,29 @@ class NoParams:
     """This algorithm has no hyperparameters of its own."""
 
 
+#: What each input an algorithm may require is, and how a user provides it.
+INPUTS = {"demos": "expert demonstrations: pass --demos FILE.h5",
+          "red": "a pretrained RED: run `ailo pretrain-red` and pass --red DIR"}
+
+
 class Algorithm:
     name: ClassVar[str] = "base"
-    needs_demos: ClassVar[bool] = True
-    needs_red: ClassVar[bool] = False
     Params: ClassVar[type] = NoParams
+    requires: ClassVar[tuple[str, ...]] = ("demos",)
+    """Inputs the trainer must pass (keys of :data:`INPUTS`)."""
+    true_reward: ClassVar[bool] = False
+    """Trains on the env's own reward (the RL oracle, experts): selecting the best policy by its
+    evaluation return is then legitimate, and the run keeps ``best_policy/``."""
+    state: ClassVar[tuple[str, ...]] = ()
+    """Attributes saved by :meth:`state_dict`: modules, optimizers and anything with a
+    ``state_dict``; arrays, numbers, lists and ``None`` are saved as they are."""
+    scores_episodes: ClassVar[bool] = False
+    """Whether :meth:`episode_metrics` wants each evaluation's transitions."""
 
     def __init__(self, ctx: Context, params):
         self.ctx = ctx
         self.p = params
+        self._optimizers: list[tuple[torch.optim.Optimizer, float]] = []
 
     # -- hooks ----------------------------------------------------------------------------------
     def update_models(self, batch: Batch) -> dict:
@@ -77,10 +91,16 @@ class Algorithm:
     def after_policy(self, batch: Batch) -> dict:
         return {}
 
+    # -- the algorithm's own optimizers -----------------------------------------------------------
+    def adam(self, module: torch.nn.Module, lr: float) -> torch.optim.Optimizer:
+        """An Adam optimizer for one of the algorithm's own networks, registered for :meth:`anneal`."""
+        opt = torch.optim.Adam(module.parameters(), lr=lr)
+        self._optimizers.append((opt, float(lr)))
+        return opt
+
     def optimizers(self) -> list:
-        """``[(optimizer, base_lr), ...]`` of the algorithm's own networks (not PPO's): what
-        :meth:`anneal` scales when the algorithm's params set ``lr_anneal``."""
-        return []
+        """``[(optimizer, base_lr), ...]`` of the algorithm's own networks (not PPO's)."""
+        return list(self._optimizers)
 
     def anneal(self, progress: float) -> None:
         """Set every own optimizer's lr to ``base_lr * (1 - progress)`` if ``self.p.lr_anneal``.
@@ -93,12 +113,10 @@ class Algorithm:
             for opt, lr in self.optimizers():
                 linear_decay(opt, lr, progress)
 
+    # -- reporting ------------------------------------------------------------------------------
     def extra_policies(self) -> dict:
         """Other policies to evaluate in the l-MDP for reporting, as ``{name: (policy, RunningNorm)}``."""
         return {}
-
-    #: Whether :meth:`episode_metrics` wants each evaluation's transitions.
-    scores_episodes: ClassVar[bool] = False
 
     def episode_metrics(self, episodes: list) -> dict:
         """Metrics of one policy's evaluation episodes (``[(obs, next_obs), ...]``), e.g. a score of
@@ -109,11 +127,21 @@ class Algorithm:
         """Diagnostics of the evaluated policies (``{name: (policy, normalize)}``) at evaluation time."""
         return {}
 
+    # -- state ----------------------------------------------------------------------------------
     def state_dict(self) -> dict:
-        return {}
+        out = {}
+        for name in self.state:
+            obj = getattr(self, name)
+            out[name] = obj.state_dict() if hasattr(obj, "state_dict") else obj
+        return out
 
     def load_state_dict(self, state: dict) -> None:
-        pass
+        for name in self.state:
+            obj = getattr(self, name)
+            if hasattr(obj, "load_state_dict"):
+                obj.load_state_dict(state[name])
+            else:
+                setattr(self, name, state[name])
 
 
 def build_params(cls: type, overrides: dict | None) -> Any:

@@ -24,9 +24,10 @@ iteration of the shared loop one round:
 
        (B2)  phi* = argmax_phi  sum_{(s_e, a~)} log pi_phi(a~ | s_e)
 
-   on ``ppo.policy`` itself (no PPO update: this method replaces the policy step). The policy acts on
-   ``ppo.normalize(s)``, so the running observation normalizer is first updated with the batch's
-   states (as PPO would) and the expert states go through it too.
+   on the learner itself (:meth:`ailo.ppo.MaxEntPPO.clone`; no PPO update: this method replaces the
+   policy step). The policy acts on normalized observations, so the running observation normalizer
+   is first updated with the batch's states (:meth:`ailo.ppo.MaxEntPPO.observe`, as PPO would) and
+   the expert states go through it too.
 
 :meth:`BCO.reward` returns zeros: BCO has no reward, and the trainer's reward is unused because
 :meth:`BCO.update_policy` does not call PPO.
@@ -137,6 +138,7 @@ class InverseDynamics(nn.Module):
 class BCO(Algorithm):
     name = "bco"
     Params = BCOParams
+    state = ("g", "g_opt", "buf_s", "buf_s2", "buf_a")
 
     def __init__(self, ctx: Context, params: BCOParams):
         super().__init__(ctx, params)
@@ -148,7 +150,6 @@ class BCO(Algorithm):
         obs_dim = ctx.obs_space.shape[0]
         self.g = InverseDynamics(obs_dim, ctx.act_space, self.norm, params.inverse_hidden)
         self.g_opt = torch.optim.Adam(self.g.parameters(), lr=params.inverse_lr)
-        self.bc_opt = torch.optim.Adam(ctx.ppo.policy.parameters(), lr=params.bc_lr)
         self.expert_s = np.asarray(demos.observations, np.float64)
         self.expert_s2 = np.asarray(demos.next_observations, np.float64)
         act_width = 1 if self.g.discrete else self.g.out_dim
@@ -195,47 +196,16 @@ class BCO(Algorithm):
         return self.g.predict(self.expert_s, self.expert_s2)
 
     def update_policy(self, batch: Batch, reward: np.ndarray) -> dict:
-        p, rng, ppo = self.p, self.ctx.rng, self.ctx.ppo
-        if ppo.cfg.normalize_obs:
-            ppo.obs_norm.update(batch.flat("obs"))
+        p, ppo = self.p, self.ctx.ppo
+        ppo.observe(batch.flat("obs"))
         a_e = self.infer_expert_actions()
-        policy = ppo.policy
-        obs = torch.as_tensor(ppo.normalize(self.expert_s), dtype=torch.float32)
-        act = torch.as_tensor(policy.raw_from_applied(a_e), dtype=torch.float32)
-        total = 0.0
-        for _ in range(p.bc_updates):
-            idx = torch.as_tensor(rng.integers(0, len(obs), p.bc_batch))
-            loss = -policy.log_prob(obs[idx], act[idx]).mean()
-            self.bc_opt.zero_grad(set_to_none=True)
-            loss.backward()
-            self.bc_opt.step()
-            if hasattr(policy, "log_std"):
-                with torch.no_grad():
-                    policy.log_std.clamp_(min=p.log_std_min)
-            total += float(loss.detach())
-        policy.sync_numpy()
-        out = {"bc_nll": total / p.bc_updates}
+        out = {"bc_nll": ppo.clone(self.expert_s, a_e, p.bc_updates, p.bc_batch, p.bc_lr, self.ctx.rng, p.log_std_min)}
         if self.g.discrete:
             counts = np.bincount(a_e.reshape(-1).astype(np.int64), minlength=self.g.out_dim)
             out["inferred_action_mode_frac"] = float(counts.max() / counts.sum())
         else:
             out["inferred_action_std"] = float(a_e.std(0).mean())
-            out["policy_log_std"] = float(policy.log_std.detach().mean())
+            out["policy_log_std"] = ppo.log_std
         return out
-
-    # -- state ----------------------------------------------------------------------------------
-    def state_dict(self) -> dict:
-        return {"g": self.g.state_dict(), "g_opt": self.g_opt.state_dict(), "bc_opt": self.bc_opt.state_dict(),
-                "buffer": {"s": self.buf_s.copy(), "s_next": self.buf_s2.copy(), "a": self.buf_a.copy()}}
-
-    def load_state_dict(self, state: dict) -> None:
-        self.g.load_state_dict(state["g"])
-        self.g_opt.load_state_dict(state["g_opt"])
-        self.bc_opt.load_state_dict(state["bc_opt"])
-        buf = state["buffer"]
-        self.buf_s = np.array(buf["s"], dtype=np.float64)
-        self.buf_s2 = np.array(buf["s_next"], dtype=np.float64)
-        self.buf_a = np.array(buf["a"], dtype=np.float64)
-
 
 __all__ = ["BCO", "BCOParams", "InverseDynamics"]

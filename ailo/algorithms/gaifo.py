@@ -13,7 +13,7 @@ Section 2.1)::
 1. roll out ``pi`` in the l-MDP, keeping its transitions ``tau = {(s, s')}`` (the trainer);
 2. :meth:`GAIfO.update_models`: ``disc_updates`` Adam steps on the classifier loss above, expert
    transitions from the demonstrations labelled 1, learner transitions of ``tau`` labelled 0, plus the
-   R1 gradient penalty on the expert transitions (the regularizer shared with AILO, SPEC section 3);
+   R1 gradient penalty on the expert transitions (the regularizer shared with AILO);
 3. :meth:`GAIfO.reward`: ``r_t = reward_form(logit D(s_t, s_t'))`` (``gail``: ``-log(1 - D)``);
 4. the policy step: the shared MaxEnt PPO on ``r_t - alpha log pi(a_t|s_t)`` (Torabi uses TRPO;
    every method here shares one policy optimizer so comparisons differ only in the algorithm).
@@ -27,54 +27,31 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ailo.algorithms.adversarial import DiscParams, batch_reward, disc_metrics
-from ailo.algorithms.base import Algorithm, Context
-from ailo.rewards import Discriminator, make_optimizer, train_classifier
+from ailo.algorithms.adversarial import Adversarial, DiscParams, disc_metrics
 from ailo.rollout import Batch
 
 
 @dataclass
 class GAIfOParams(DiscParams):
-    """Hyperparameters of GAIfO: only the discriminator's (SPEC section 3 defaults)."""
+    """Hyperparameters of GAIfO: only the discriminator's."""
 
 
-class GAIfO(Algorithm):
+class GAIfO(Adversarial):
     name = "gaifo"
     Params = GAIfOParams
+    state = ("d", "d_opt")
 
-    def __init__(self, ctx: Context, params: GAIfOParams):
-        super().__init__(ctx, params)
-        params.check()
-        demos = ctx.demos
-        self.norm = demos.state_normalizer()
-        self.d = Discriminator(ctx.obs_space.shape[0], 1, self.norm, use_state=True, use_next_state=True,
-                               hidden=params.disc_hidden)
-        self.d_opt = make_optimizer(self.d, params.disc_lr)
-        self.x_expert = self.d.features(demos.observations, s_next=demos.next_observations)
+    def build(self) -> None:
+        self.d = self.discriminator(use_next_state=True)
+        self.d_opt = self.adam(self.d, self.p.disc_lr)
+        self.x_expert = self.d.features(self.demos.observations, s_next=self.demos.next_observations)
 
-    # -- step 2 ---------------------------------------------------------------------------------
-    def update_models(self, batch: Batch) -> dict:
-        p = self.p
+    def update_models(self, batch: Batch) -> dict:          # step 2
         x_learner = self.d.features(batch.flat("obs"), s_next=batch.flat("next_obs"))
-        st = train_classifier(self.d, self.d_opt, self.x_expert, x_learner, p.disc_updates, p.disc_batch,
-                              p.gp_coef, self.ctx.rng)
-        return disc_metrics(st)
+        return disc_metrics(self.fit(self.d, self.d_opt, self.x_expert, x_learner))
 
-    # -- step 3 ---------------------------------------------------------------------------------
-    def reward(self, batch: Batch) -> np.ndarray:
-        return batch_reward(self.d.logits(batch.flat("obs"), s_next=batch.flat("next_obs")), self.p.reward_form,
-                            batch)
-
-    def optimizers(self) -> list:
-        return [(self.d_opt, self.p.disc_lr)]
-
-    # -- state ----------------------------------------------------------------------------------
-    def state_dict(self) -> dict:
-        return {"d": self.d.state_dict(), "d_opt": self.d_opt.state_dict()}
-
-    def load_state_dict(self, state: dict) -> None:
-        self.d.load_state_dict(state["d"])
-        self.d_opt.load_state_dict(state["d_opt"])
+    def reward(self, batch: Batch) -> np.ndarray:          # step 3
+        return self.reward_from(self.d.logits(batch.flat("obs"), s_next=batch.flat("next_obs")), batch)
 
 
 __all__ = ["GAIfO", "GAIfOParams"]

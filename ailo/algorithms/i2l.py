@@ -47,10 +47,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from ailo.algorithms.adversarial import DiscParams, action_inputs, batch_reward, disc_metrics
-from ailo.algorithms.base import Algorithm, Context
+from ailo.algorithms.adversarial import Adversarial, DiscParams, disc_metrics
 from ailo.errors import AiloError
-from ailo.rewards import Discriminator, make_optimizer, train_classifier
 from ailo.rollout import Batch
 
 KEYS = ("obs", "act", "next_obs")
@@ -176,29 +174,24 @@ class PriorityBuffer:
         self.next_id = int(state["next_id"])
 
 
-class I2L(Algorithm):
+class I2L(Adversarial):
     name = "i2l"
     Params = I2LParams
+    state = ("critic", "critic_opt", "d", "d_opt", "buffer", "carry")
 
-    def __init__(self, ctx: Context, params: I2LParams):
-        super().__init__(ctx, params)
-        params.check()
+    def build(self) -> None:
+        p = self.p
         for name in ("critic_updates", "critic_batch", "buffer_trajectories", "buffer_capacity"):
-            if getattr(params, name) < 1:
-                raise AiloError(f"{name.replace('_', '-')} must be at least 1, not {getattr(params, name)}")
-        demos = ctx.demos
-        self.norm = demos.state_normalizer()
-        obs_dim = ctx.obs_space.shape[0]
-        act_dim, n_actions = action_inputs(ctx.act_space)
-        self.critic = Discriminator(obs_dim, act_dim, self.norm, use_state=True, hidden=params.critic_hidden)
-        self.critic_opt = make_optimizer(self.critic, params.critic_lr)
-        self.d = Discriminator(obs_dim, act_dim, self.norm, use_state=True, use_action=True,
-                               hidden=params.disc_hidden, n_actions=n_actions)
-        self.d_opt = make_optimizer(self.d, params.disc_lr)
-        self.buffer = PriorityBuffer(params.buffer_trajectories, params.buffer_capacity)
+            if getattr(p, name) < 1:
+                raise AiloError(f"{name.replace('_', '-')} must be at least 1, not {getattr(p, name)}")
+        self.critic = self.discriminator(hidden=p.critic_hidden)
+        self.critic_opt = self.adam(self.critic, p.critic_lr)
+        self.d = self.discriminator(use_action=True)
+        self.d_opt = self.adam(self.d, p.disc_lr)
+        self.buffer = PriorityBuffer(p.buffer_trajectories, p.buffer_capacity)
         self.carry: list[dict | None] | None = None
         """Each env's episode still running at the end of the last rollout (None before the first)."""
-        self.x_expert = self.critic.features(np.concatenate([demos.observations, demos.next_observations]))
+        self.x_expert = self.critic.features(self.expert_states())
 
     # -- (I1) -----------------------------------------------------------------------------------
     def score(self, trajs: list[dict]) -> np.ndarray:
@@ -232,7 +225,6 @@ class I2L(Algorithm):
                 "critic_grad_penalty": float(totals[2])}
 
     def update_models(self, batch: Batch) -> dict:
-        p = self.p
         finished, self.carry = split_trajectories(batch, self.carry)
         new_scores = self.buffer.update(finished, self.score)
         if not len(self.buffer):
@@ -240,9 +232,7 @@ class I2L(Algorithm):
         out = self.train_critic(self.x_expert, self.critic.features(self.buffer.states()))
         x_buffer = self.d.features(self.buffer.flat("obs"), self.buffer.flat("act"))
         x_learner = self.d.features(batch.flat("obs"), batch.flat("act"))
-        st = train_classifier(self.d, self.d_opt, x_buffer, x_learner, p.disc_updates, p.disc_batch, p.gp_coef,
-                              self.ctx.rng)
-        out.update(disc_metrics(st, real="buffer"))
+        out.update(disc_metrics(self.fit(self.d, self.d_opt, x_buffer, x_learner), real="buffer"))
         out.update({"buffer_trajectories": len(self.buffer),
                     "buffer_transitions": self.buffer.transitions,
                     "buffer_score_mean": float(self.buffer.scores.mean()),
@@ -254,28 +244,7 @@ class I2L(Algorithm):
     def reward(self, batch: Batch) -> np.ndarray:
         if not len(self.buffer):
             return np.zeros((batch.n_steps, batch.n_envs))
-        return batch_reward(self.d.logits(batch.flat("obs"), batch.flat("act")), self.p.reward_form, batch)
-
-    def optimizers(self) -> list:
-        return [(self.critic_opt, self.p.critic_lr), (self.d_opt, self.p.disc_lr)]
-
-    # -- state ----------------------------------------------------------------------------------
-    def state_dict(self) -> dict:
-        return {"critic": self.critic.state_dict(), "critic_opt": self.critic_opt.state_dict(),
-                "d": self.d.state_dict(), "d_opt": self.d_opt.state_dict(), "buffer": self.buffer.state_dict(),
-                "carry": None if self.carry is None else [
-                    {"running": c is not None, **({k: c[k] for k in KEYS} if c is not None else {})}
-                    for c in self.carry]}
-
-    def load_state_dict(self, state: dict) -> None:
-        self.critic.load_state_dict(state["critic"])
-        self.critic_opt.load_state_dict(state["critic_opt"])
-        self.d.load_state_dict(state["d"])
-        self.d_opt.load_state_dict(state["d_opt"])
-        self.buffer.load_state_dict(state["buffer"])
-        carry = state["carry"]
-        self.carry = None if carry is None else [
-            {k: np.array(c[k], dtype=np.float64) for k in KEYS} if c["running"] else None for c in carry]
+        return self.reward_from(self.d.logits(batch.flat("obs"), batch.flat("act")), batch)
 
 
 __all__ = ["I2L", "I2LParams", "PriorityBuffer", "split_trajectories", "trajectory_states"]

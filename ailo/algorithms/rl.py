@@ -14,7 +14,8 @@ from ailo.rollout import Batch
 
 class RL(Algorithm):
     name = "rl"
-    needs_demos = False
+    requires = ()
+    true_reward = True
 
     def reward(self, batch: Batch) -> np.ndarray:
         return batch.env_reward

@@ -20,7 +20,7 @@ Per iteration, on the shared loop:
    expert states (every ``s`` and ``s'`` of the demonstrations) labelled 1 and the learner's
    states ``s'`` of the batch labelled 0, ``z`` sampled by reparameterization
    (``z = mu + sigma * eps``, ``eps`` from the run's torch generator), the R1 gradient penalty on the
-   expert states (SPEC section 3; taken through the same sampled logit). After each step, (V2);
+   expert states (taken through the same sampled logit). After each step, (V2);
 3. :meth:`VAIL.reward`: (V3), the logit of the encoder's mean, so the reward is deterministic;
 4. the shared MaxEnt PPO on ``r_t - alpha log pi(a_t|s_t)``.
 
@@ -40,11 +40,10 @@ import numpy as np
 import torch
 from torch import nn
 
-from ailo.algorithms.adversarial import DiscParams, batch_reward, disc_metrics
-from ailo.algorithms.base import Algorithm, Context
+from ailo.algorithms.adversarial import Adversarial, DiscParams, disc_metrics
 from ailo.errors import AiloError
 from ailo.nets import RunningNorm
-from ailo.rewards import Discriminator, make_optimizer, train_classifier
+from ailo.rewards import Discriminator
 from ailo.rollout import Batch
 
 LOG_STD_MIN, LOG_STD_MAX = -10.0, 2.0
@@ -57,7 +56,7 @@ class VAILParams(DiscParams):
     latent_dim: int = 8
     """Size of the bottleneck latent z."""
     info_constraint: float = 0.5
-    """I_c: the bound on E[KL(q(z|s) || N(0, I))] in nats (SPEC section 5)."""
+    """I_c: the bound on E[KL(q(z|s) || N(0, I))] in nats."""
     beta_init: float = 0.0
     """Initial Lagrange multiplier of the information constraint."""
     beta_lr: float = 1e-5
@@ -108,28 +107,25 @@ class VariationalDiscriminator(nn.Module):
             return self(self.features(s)).double().numpy()
 
 
-class VAIL(Algorithm):
+class VAIL(Adversarial):
     name = "vail"
     Params = VAILParams
+    state = ("d", "d_opt", "beta")
 
-    def __init__(self, ctx: Context, params: VAILParams):
-        super().__init__(ctx, params)
-        params.check()
-        if params.latent_dim < 1:
-            raise AiloError(f"latent-dim must be at least 1, not {params.latent_dim}")
-        if params.info_constraint < 0 or params.beta_init < 0 or params.beta_lr < 0:
+    def build(self) -> None:
+        p = self.p
+        if p.latent_dim < 1:
+            raise AiloError(f"latent-dim must be at least 1, not {p.latent_dim}")
+        if p.info_constraint < 0 or p.beta_init < 0 or p.beta_lr < 0:
             raise AiloError("info-constraint, beta-init and beta-lr must be non-negative")
-        demos = ctx.demos
-        self.norm = demos.state_normalizer()
-        self.d = VariationalDiscriminator(ctx.obs_space.shape[0], self.norm, params.latent_dim, params.disc_hidden)
-        self.d_opt = make_optimizer(self.d, params.disc_lr)
-        self.beta = float(params.beta_init)
-        self.x_expert = self.d.features(np.concatenate([demos.observations, demos.next_observations]))
+        self.d = VariationalDiscriminator(self.obs_dim, self.norm, p.latent_dim, p.disc_hidden)
+        self.d_opt = self.adam(self.d, p.disc_lr)
+        self.beta = float(p.beta_init)
+        self.x_expert = self.d.features(self.expert_states())
 
     # -- step 2: (V1) and (V2) ------------------------------------------------------------------
     def update_models(self, batch: Batch) -> dict:
         p, gen = self.p, self.ctx.torch_gen
-        x_learner = self.d.features(batch.flat("next_obs"))
         kls: list[float] = []
         betas: list[float] = []
 
@@ -141,27 +137,14 @@ class VAIL(Algorithm):
             self.beta = max(0.0, self.beta + p.beta_lr * (kls[-1] - p.info_constraint))
             return loss
 
-        st = train_classifier(self.d, self.d_opt, self.x_expert, x_learner, p.disc_updates, p.disc_batch,
-                              p.gp_coef, self.ctx.rng, logit_fn=lambda x: self.d.sample_logit(x, gen),
-                              extra_loss=bottleneck)
+        st = self.fit(self.d, self.d_opt, self.x_expert, self.d.features(batch.flat("next_obs")),
+                      logit_fn=lambda x: self.d.sample_logit(x, gen), extra_loss=bottleneck)
         return {**disc_metrics(st), "vail_kl": float(np.mean(kls)), "vail_beta": self.beta,
                 "vail_bottleneck_loss": float(np.mean(np.multiply(betas, kls)))}
 
     # -- step 3: (V3) ---------------------------------------------------------------------------
     def reward(self, batch: Batch) -> np.ndarray:
-        return batch_reward(self.d.logits(batch.flat("next_obs")), self.p.reward_form, batch)
-
-    def optimizers(self) -> list:
-        return [(self.d_opt, self.p.disc_lr)]
-
-    # -- state ----------------------------------------------------------------------------------
-    def state_dict(self) -> dict:
-        return {"d": self.d.state_dict(), "d_opt": self.d_opt.state_dict(), "beta": self.beta}
-
-    def load_state_dict(self, state: dict) -> None:
-        self.d.load_state_dict(state["d"])
-        self.d_opt.load_state_dict(state["d_opt"])
-        self.beta = float(state["beta"])
+        return self.reward_from(self.d.logits(batch.flat("next_obs")), batch)
 
 
 __all__ = ["VAIL", "VAILParams", "VariationalDiscriminator", "gaussian_kl"]

@@ -79,7 +79,14 @@ def atomic_files(folder: str | Path) -> Iterator[Path]:
     try:
         yield tmp
         for f in sorted(tmp.iterdir()):
-            os.replace(f, folder / f.name)
+            dst = folder / f.name
+            if f.is_dir() and dst.is_dir():          # a folder of outputs is replaced as a whole
+                old = Path(tempfile.mkdtemp(prefix=f".{f.name}.", suffix=".old", dir=folder))
+                os.replace(dst, old / f.name)
+                os.replace(f, dst)
+                shutil.rmtree(old, ignore_errors=True)
+            else:
+                os.replace(f, dst)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 

@@ -1,4 +1,4 @@
-"""Expert demonstrations: the HDF5 schema of SPEC section 6, a writer and a validating reader.
+"""Expert demonstrations: the HDF5 schema (docs/data-format.md), a writer and a validating reader.
 
 Layout (schema version 1)::
 

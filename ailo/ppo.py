@@ -27,7 +27,7 @@ Choices written down here (docs/ppo.md has the reasons):
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import gymnasium as gym
 import numpy as np

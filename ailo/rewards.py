@@ -1,7 +1,8 @@
 """Reward / discriminator networks: one MLP family for AILO and every adversarial baseline.
 
-SPEC section 3: three hidden layers of 128 tanh units, Adam lr 1e-4, 5 updates per iteration,
-zero-centred gradient penalty on the real samples (R1, Mescheder et al. 2018). Which inputs a net
+The AILO paper's family (its Appendix A.2): three hidden layers of 128 tanh units, Adam lr 1e-4,
+5 updates per iteration, zero-centred gradient penalty on the real samples (R1, Mescheder et al.
+2018). Which inputs a net
 sees is a configuration (the ``imitation`` library's ``use_state`` / ``use_action`` /
 ``use_next_state`` flags), not a class: GAIfO's ``D(s, s')``, VAIL's and AILO's state classifier
 ``D(s)`` and AILO's ``f_omega(s, a)`` are all :class:`Discriminator`.
@@ -9,10 +10,12 @@ sees is a configuration (the ``imitation`` library's ``use_state`` / ``use_actio
 Convention: the net outputs a logit; ``sigmoid(logit)`` is the probability of "real" (expert,
 advisor or buffer). The learner's reward is increasing in the logit; its form is a parameter:
 
-* ``gail``: ``-log(1 - D) = softplus(logit)`` (>= 0; default: a survival bonus suits tasks that
-  terminate when the agent falls, like Hopper and Walker),
+* ``gail``: ``-log(1 - D) = softplus(logit)`` (> 0: every step survived pays),
 * ``airl``: ``log D - log(1 - D) = logit`` (signed),
-* ``logd``: ``log D = -softplus(-logit)`` (<= 0).
+* ``logd``: ``log D = -softplus(-logit)`` (< 0: every step costs).
+
+On tasks that end when the agent falls (Hopper, Walker, Ant, Humanoid) the sign decides whether
+ending an episode early is paid or punished; docs/reward-forms.md has the measurements.
 """
 
 from __future__ import annotations
@@ -120,7 +123,3 @@ def train_classifier(net: nn.Module, opt: torch.optim.Optimizer, x_real: torch.T
             totals += [float(loss), float((lr_ > 0).float().mean()), float((lf_ < 0).float().mean()), float(gp)]
     totals /= max(updates, 1)
     return DiscStats(*totals)
-
-
-def make_optimizer(net: nn.Module, lr: float) -> torch.optim.Optimizer:
-    return torch.optim.Adam(net.parameters(), lr=lr)

@@ -30,27 +30,18 @@ import torch  # noqa: E402
 SEGMENTS = ((0, 100), (100, 300), (300, 1000))
 
 
-def rollout(env_fn, act, episodes: int, seed: int, max_steps: int) -> list[dict]:
-    """``episodes`` episodes of ``act(obs) -> action`` (clipped to the bounds), from seeds ``seed + k``,
-    each ending at termination or after ``max_steps`` steps (the task's time limit)."""
-    out = []
-    for k in range(episodes):
-        env = env_fn()
-        o, _ = env.reset(seed=seed + k)
-        s, a, s2, ret = [], [], [], 0.0
-        while True:
-            u = np.clip(act(o), env.action_space.low, env.action_space.high)
-            o2, r, term, trunc, _ = env.step(u)
-            s.append(o)
-            a.append(u)
-            s2.append(o2)
-            ret += float(r)
-            o = o2
-            if term or trunc or len(s) >= max_steps:
-                break
-        env.close()
-        out.append({"obs": np.array(s), "act": np.array(a), "next_obs": np.array(s2), "return": ret})
-    return out
+def rollout(make, policy, normalize, episodes: int, seed: int, max_steps: int, rng=None) -> list[dict]:
+    """``episodes`` episodes of ``policy`` (its mean action, or sampled from ``rng``) in fresh envs
+    from ``make()``, reset with seeds ``seed + k``, on the library's episode runner."""
+    from ailo.vec_env import run_episodes
+
+    envs = [make() for _ in range(episodes)]
+    try:
+        ep = run_episodes(envs, policy, normalize, [seed + k for k in range(episodes)], max_steps, record=True, rng=rng)
+    finally:
+        for env in envs:
+            env.close()
+    return [{**t, "return": float(r)} for t, r in zip(ep.transitions, ep.returns)]
 
 
 def score(trainer, episodes: list[dict], gamma: float) -> dict:
@@ -120,17 +111,14 @@ def main(argv: list[str] | None = None) -> dict:
     rng = np.random.default_rng(args.seed)
     ppo, algo = trainer.ppo, trainer.algo
 
-    def of(policy, normalize, sample=False):
-        return lambda o: policy.applied_np(policy.act_np(normalize(o[None]), rng if sample else None)[0])[0]
-
-    policies = {"learner (mean action)": of(ppo.policy, ppo.normalize),
-                "learner (sampled)": of(ppo.policy, ppo.normalize, sample=True),
-                "advisor (mean action)": of(algo.advisor, algo.norm.normalize)}
-    policies.update({name: of(lp.policy, lp.normalize) for name, lp in refs.items()})
+    policies = {"learner (mean action)": (ppo.policy, ppo.normalize, None),
+                "learner (sampled)": (ppo.policy, ppo.normalize, rng),
+                "advisor (mean action)": (algo.advisor, algo.norm.normalize, None)}
+    policies.update({name: (lp.policy, lp.normalize, None) for name, lp in refs.items()})
     rows = {}
-    for name, act in policies.items():
-        eps = rollout(lambda: make_env(trainer.spec, trainer.mismatch), act, args.episodes, args.seed,
-                      trainer.vec.max_steps)
+    for name, (policy, normalize, sampler) in policies.items():
+        eps = rollout(lambda: make_env(trainer.spec, trainer.mismatch), policy, normalize, args.episodes, args.seed,
+                      trainer.vec.max_steps, rng=sampler)
         rows[name] = score(trainer, eps, cfg.ppo.gamma)
     trainer.close()
     head = f"{'policy':24s} {'length':>6s} {'norm.':>5s} {'r/step':>6s} {'r 0-100':>7s} {'r 100-300':>9s} " \

@@ -1,10 +1,20 @@
-"""Stage ``report``: a table and learning curves from training runs.
+"""Stage ``report``: tables, per-run evaluation curves and learning-curve figures from training runs.
 
-Input: run folders written by ``ailo train`` (each with ``metrics.json`` and ``curve.csv``).
-Output folder (other files in it are left alone; each output file is replaced atomically):
-``report.md`` / ``table.csv`` (final normalized returns per task, mismatch, algorithm and
-variant, mean +- std over seeds), one ``curves_<task>_<mismatch>.png`` per setting (evaluation
-episodes with the mean action on separate seeds, mean and spread over seeds) and ``summary.json``.
+Input: run folders written by ``ailo train`` (each with ``metrics.json``, ``curve.csv`` and
+``config.json``). Output folder (other files in it are left alone; each output file is replaced
+atomically):
+
+* ``report.md`` and ``table.csv``: one row per task, mismatch, algorithm and variant, over its
+  seeds: the final evaluation normalized and absolute, the mean of the last evaluations, the
+  forward-progress part of the return, how many seeds only survive, and every extra policy an
+  algorithm evaluates (AILO's advisor). Spreads are sample standard deviations (ddof 1) over seeds.
+* ``runs.csv``: the same numbers for every run, and ``curves/<run>.csv``: each run's evaluation
+  rows, so every number in the table can be recomputed from the committed files;
+* ``curves_<task>_<mismatch>.png``: evaluation return over env steps per algorithm (mean over seeds,
+  band = min-max), extra policies dotted;
+* ``summary.json``.
+
+Runs that differ in more than the seed are separate rows, labelled with the settings that differ.
 """
 
 from __future__ import annotations
@@ -18,10 +28,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ailo.algorithms import algorithm_names
 from ailo.checkpoint import atomic_files, write_json
 from ailo.errors import AiloError
 
-ALGO_ORDER = ["gaifo", "vail", "i2l", "bco", "ailo", "rl"]
 #: Evaluations averaged for the "last evaluations" column.
 LAST_K = 5
 
@@ -31,8 +41,15 @@ def _read_run(folder: Path) -> dict:
     if not metrics_path.is_file() or not curve_path.is_file():
         raise AiloError(f"{folder} is not a finished training run (no metrics.json/curve.csv): pass folders "
                         f"written by `ailo train`")
-    metrics = json.loads(metrics_path.read_text())
-    rows = list(csv.DictReader(io.StringIO(curve_path.read_text())))
+    try:
+        metrics = json.loads(metrics_path.read_text())
+        rows = list(csv.DictReader(io.StringIO(curve_path.read_text())))
+    except (json.JSONDecodeError, UnicodeDecodeError, csv.Error) as e:
+        raise AiloError(f"{folder}: metrics.json or curve.csv is corrupt ({str(e).splitlines()[0][:60]}): "
+                        f"rerun the training or leave the folder out") from None
+    missing = [k for k in ("task", "mismatch", "algo", "seed") if not isinstance(metrics, dict) or k not in metrics]
+    if missing:
+        raise AiloError(f"{folder}/metrics.json lacks {missing[0]!r}: pass folders written by `ailo train`")
     return {"folder": str(folder), "metrics": metrics, "rows": rows, "settings": _settings(folder)}
 
 
@@ -45,15 +62,14 @@ def _settings(folder: Path) -> dict:
         return {}
     train = conf.get("train", {})
     flat = {"steps": train.get("steps")}
-    flat.update({f"ppo.{k}": v for k, v in (train.get("ppo") or {}).items() if k != "env_workers"})  # no effect
+    flat.update({f"ppo.{k.replace('_', '-')}": v for k, v in (train.get("ppo") or {}).items() if k != "env_workers"})
     flat.update({k.replace("_", "-"): v for k, v in (conf.get("algo_params") or {}).items()})
     return {k: json.dumps(v) for k, v in flat.items()}
 
 
 def _variants(data: list[dict]) -> dict[str, str]:
     """A label per run: the settings in which its variant differs from the other runs of its
-    (task, mismatch, algorithm); "" where all of them share one variant. Runs are averaged only
-    within one variant, so seeds are never mixed with a change of settings."""
+    (task, mismatch, algorithm); "" where all of them share one variant."""
     by_algo: dict[tuple, list[dict]] = defaultdict(list)
     for d in data:
         m = d["metrics"]
@@ -67,34 +83,78 @@ def _variants(data: list[dict]) -> dict[str, str]:
     return labels
 
 
+def _num(v) -> float | None:
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        return None
+    return None if math.isnan(x) else x
+
+
 def _series(rows: list[dict], key: str) -> tuple[np.ndarray, np.ndarray]:
     xs, ys = [], []
     for r in rows:
-        v = r.get(key, "")
-        if v not in ("", None) and not math.isnan(float(v)):
+        v = _num(r.get(key))
+        if v is not None:
             xs.append(float(r["env_steps"]))
-            ys.append(float(v))
+            ys.append(v)
     return np.array(xs), np.array(ys)
 
 
-def _last_evals(rows: list[dict], k: int = LAST_K) -> float | None:
+def _last(rows: list[dict], key: str, k: int = LAST_K) -> float | None:
     """Mean of the last ``k`` evaluations of a run (a less noisy read of where it ended)."""
-    _, ys = _series(rows, "eval_normalized")
+    _, ys = _series(rows, key)
     return float(ys[-k:].mean()) if len(ys) else None
 
 
-def _fmt(vals: list[float]) -> str:
-    vals = [v for v in vals if v is not None and not math.isnan(v)]
-    if not vals:
+def _stats(vals: list) -> tuple[float | None, float | None, int]:
+    """Mean, sample std (ddof 1; None for one value) and count of the non-missing values."""
+    v = [x for x in vals if x is not None]
+    if not v:
+        return None, None, 0
+    return float(np.mean(v)), (float(np.std(v, ddof=1)) if len(v) > 1 else None), len(v)
+
+
+def _fmt(vals: list, digits: int = 2) -> str:
+    mean, std, n = _stats(vals)
+    if mean is None:
         return "-"
-    return f"{np.mean(vals):.2f} ± {np.std(vals):.2f}" if len(vals) > 1 else f"{vals[0]:.2f}"
+    f = f"{{:,.{digits}f}}"
+    return f.format(mean) + (f" ± {f.format(std)}" if std is not None else "")
+
+
+def _extra_names(metrics: dict) -> list[str]:
+    """Policies besides the learner that a run evaluated (``final_<name>_normalized`` or ``_return``)."""
+    names = []
+    for k in metrics:
+        if k.startswith("final_") and k.endswith("_return") and k != "final_eval_return":
+            names.append(k[len("final_"):-len("_return")])
+    return names
+
+
+def _run_row(d: dict) -> dict:
+    m, rows = d["metrics"], d["rows"]
+    row = {"task": m["task"], "mismatch": m["mismatch"], "algo": m["algo"], "seed": m["seed"],
+           "env_steps": m.get("env_steps"), "expert_return": m.get("expert_return_mean"),
+           "final_normalized": m.get("final_eval_normalized"), "final_return": m.get("final_eval_return"),
+           "final_return_std": m.get("final_eval_return_std"), "final_forward": m.get("final_eval_forward"),
+           "final_length": m.get("final_eval_length"),
+           "standing": (bool(m["final_eval_standing"]) if m.get("final_eval_standing") is not None else None),
+           f"last{LAST_K}_normalized": _last(rows, "eval_normalized"),
+           f"last{LAST_K}_return": _last(rows, "eval_return"),
+           "folder": d["folder"]}
+    for name in _extra_names(m):
+        row[f"{name}_normalized"] = m.get(f"final_{name}_normalized")
+        row[f"{name}_return"] = m.get(f"final_{name}_return")
+    return row
 
 
 def report(runs: list[str | Path], out: str | Path, title: str = "ailo report") -> dict:
     runs = [Path(r) for r in runs]
     if not runs:
         raise AiloError("no runs given: pass the --out folders of `ailo train`")
-    data = [_read_run(r) for r in runs]
+    unique = list(dict.fromkeys(r.resolve() for r in runs))          # one run passed twice is one run
+    data = [_read_run(r) for r in unique]
     labels = _variants(data)
     groups: dict[tuple, list[dict]] = defaultdict(list)
     base: dict[str, str] = {}   # row name ("ailo" or "ailo (<differing settings>)") -> algorithm
@@ -102,53 +162,76 @@ def report(runs: list[str | Path], out: str | Path, title: str = "ailo report") 
         m = d["metrics"]
         name = m["algo"] + (f" ({labels[d['folder']]})" if labels[d["folder"]] else "")
         base[name] = m["algo"]
-        groups[(m["task"], m["mismatch"], name)].append(d)
+        key = (m["task"], m["mismatch"], name)
+        if any(o["metrics"]["seed"] == m["seed"] for o in groups[key]):
+            other = next(o["folder"] for o in groups[key] if o["metrics"]["seed"] == m["seed"])
+            raise AiloError(f"{d['folder']} and {other} are the same setting and seed ({m['algo']}, seed "
+                            f"{m['seed']}): pass one of them")
+        groups[key].append(d)
+    order = algorithm_names()
     settings = sorted({(t, mm) for t, mm, _ in groups})
-    algos = sorted(base, key=lambda a: (ALGO_ORDER.index(base[a]) if base[a] in ALGO_ORDER else 99, a))
+    algos = sorted(base, key=lambda a: (order.index(base[a]) if base[a] in order else len(order), a))
 
-    table_rows = []
+    table_rows, run_rows = [], []
     for t, mm in settings:
         for a in algos:
-            g = groups.get((t, mm, a))
+            g = sorted(groups.get((t, mm, a), []), key=lambda d: d["metrics"]["seed"])
             if not g:
                 continue
-            ms = [d["metrics"] for d in g]
-            table_rows.append({
-                "task": t, "mismatch": mm, "algo": a, "seeds": len(g),
-                "env_steps": int(np.mean([m["env_steps"] for m in ms])),
-                "eval_normalized": [m.get("final_eval_normalized") for m in ms],
-                "eval_normalized_last": [_last_evals(d["rows"]) for d in g],
-                "advisor_normalized": [m.get("final_advisor_normalized") for m in ms],
-                "train_normalized_last10": [m.get("train_normalized_last10") for m in ms],
-            })
+            rr = [_run_row(d) for d in g]
+            for r in rr:
+                r["row"] = a
+            run_rows.extend(rr)
+            extras = sorted({k[:-len("_normalized")] for r in rr for k in r
+                             if k.endswith("_normalized") and k not in ("final_normalized", f"last{LAST_K}_normalized")})
+            table_rows.append({"task": t, "mismatch": mm, "algo": a, "base_algo": base[a], "seeds": len(g),
+                               "seed_list": [r["seed"] for r in rr], "env_steps": int(np.mean([r["env_steps"] or 0 for r in rr])),
+                               "expert_return": rr[0]["expert_return"], "runs": rr, "extras": extras})
 
     md = [f"# {title}", "",
-          "Normalized return = learner's mean episodic return in the l-MDP / expert's mean return in the e-MDP.",
-          "`eval` = 10 separate episodes with the mean action on evaluation seeds at the end of training;",
-          f"`last {LAST_K} evals` = the mean of each run's last {LAST_K} evaluations (the final one included);",
-          "`train (last 10 it.)` = the stochastic training episodes of the last 10 iterations.",
-          "With several seeds: mean ± std over seeds. Runs that differ in more than the seed are separate rows,",
-          "labelled with the settings that differ.", "",
-          f"| task | mismatch | algo | seeds | env steps | eval normalized | last {LAST_K} evals | "
-          "train normalized (last 10 it.) | advisor (eval) |",
-          "|---|---|---|---|---|---|---|---|---|"]
+          "Normalized return = the learner's mean episodic return in the l-MDP / the expert's mean return in the e-MDP.",
+          "`final` = 10 separate episodes with the mean action on evaluation seeds at the end of training;",
+          f"`last {LAST_K}` = the mean of each run's last {LAST_K} evaluations (the final one included);",
+          "`forward` = the forward-progress part of the return (Gymnasium's `reward_forward`, summed over an episode):",
+          "standing still earns a locomotion task's healthy reward with no forward part;",
+          "`only survives` = seeds whose forward part is under a tenth of their return. Cells: mean ± sample std",
+          "(ddof 1) over the seeds. Runs that differ in more than the seed are separate rows, labelled with the",
+          "settings that differ.", "",
+          "| task | mismatch | algo | seeds | env steps | expert return | final normalized | final return | "
+          f"last {LAST_K} normalized | forward (final) | only survives | extra policies (final normalized) |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     buf = io.StringIO()
     w = csv.writer(buf)
-    w.writerow(["task", "mismatch", "algo", "seeds", "env_steps", "eval_normalized_mean", "eval_normalized_std",
-                f"eval_normalized_last{LAST_K}_mean", "train_normalized_last10_mean", "advisor_normalized_mean"])
+    header = ["task", "mismatch", "algo", "seeds", "env_steps", "expert_return",
+              "final_normalized_mean", "final_normalized_std", "final_return_mean", "final_return_std",
+              f"last{LAST_K}_normalized_mean", f"last{LAST_K}_normalized_std", "forward_mean", "forward_std",
+              "only_survives", "extra_policies"]
+    w.writerow(header)
     for r in table_rows:
-        adv = _fmt([v for v in r["advisor_normalized"] if v is not None]) if base[r["algo"]] == "ailo" else ""
-        md.append(f"| {r['task']} | {r['mismatch']} | {r['algo']} | {r['seeds']} | {r['env_steps']:,} | "
-                  f"{_fmt(r['eval_normalized'])} | {_fmt(r['eval_normalized_last'])} | "
-                  f"{_fmt(r['train_normalized_last10'])} | {adv} |")
-        ev = [v for v in r["eval_normalized"] if v is not None]
-        tr = [v for v in r["train_normalized_last10"] if v is not None]
-        ad = [v for v in r["advisor_normalized"] if v is not None]
-        la = [v for v in r["eval_normalized_last"] if v is not None]
-        w.writerow([r["task"], r["mismatch"], r["algo"], r["seeds"], r["env_steps"],
-                    f"{np.mean(ev):.4f}" if ev else "", f"{np.std(ev):.4f}" if ev else "",
-                    f"{np.mean(la):.4f}" if la else "",
-                    f"{np.mean(tr):.4f}" if tr else "", f"{np.mean(ad):.4f}" if ad else ""])
+        rr = r["runs"]
+        col = {k: [x.get(k) for x in rr] for k in ("final_normalized", "final_return", f"last{LAST_K}_normalized",
+                                                    "final_forward")}
+        standing = [x["standing"] for x in rr if x["standing"] is not None]
+        surv = f"{sum(standing)} of {len(standing)}" if standing else "-"
+        extras = "; ".join(f"{e} {_fmt([x.get(e + '_normalized') for x in rr])}" for e in r["extras"])
+        exp = f"{r['expert_return']:,.0f}" if r["expert_return"] else "-"
+        md.append(f"| {r['task']} | {r['mismatch']} | {r['algo']} | {r['seeds']} | {r['env_steps']:,} | {exp} | "
+                  f"{_fmt(col['final_normalized'])} | {_fmt(col['final_return'], 0)} | "
+                  f"{_fmt(col[f'last{LAST_K}_normalized'])} | {_fmt(col['final_forward'], 0)} | {surv} | {extras} |")
+        cells = []
+        for k in ("final_normalized", "final_return", f"last{LAST_K}_normalized", "final_forward"):
+            mean, std, _ = _stats(col[k])
+            cells += ["" if mean is None else f"{mean:.10g}", "" if std is None else f"{std:.10g}"]
+        w.writerow([r["task"], r["mismatch"], r["algo"], r["seeds"], r["env_steps"], r["expert_return"] or "", *cells,
+                    sum(standing) if standing else "",
+                    ";".join(f"{e}={_stats([x.get(e + '_normalized') for x in rr])[0]}" for e in r["extras"])])
+
+    run_keys = sorted({k for r in run_rows for k in r if k not in ("folder", "row")})
+    run_buf = io.StringIO()
+    rw = csv.DictWriter(run_buf, fieldnames=["row", *run_keys, "folder"], restval="")
+    rw.writeheader()
+    for r in run_rows:
+        rw.writerow(r)
 
     figures = {}
     out = Path(out)
@@ -158,14 +241,17 @@ def report(runs: list[str | Path], out: str | Path, title: str = "ailo report") 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
+        (tmp / "curves").mkdir()
         for t, mm in settings:
             fig, ax = plt.subplots(figsize=(6, 4))
             for i, a in enumerate(algos):
-                colour = plt.get_cmap("tab10")(i % 10)   # one colour per algorithm; AILO's advisor dotted in it
+                colour = plt.get_cmap("tab10")(i % 10)   # one colour per algorithm; its extra policies dotted in it
                 g = groups.get((t, mm, a))
                 if not g:
                     continue
-                for key, style, label in (("eval_normalized", "-", a), ("advisor_normalized", ":", f"{a} advisor")):
+                extras = sorted({n for d in g for n in _extra_names(d["metrics"])})
+                for key, style, label in [("eval_normalized", "-", a)] + [(f"{e}_normalized", ":", f"{a} {e}")
+                                                                         for e in extras]:
                     curves = [_series(d["rows"], key) for d in g]
                     curves = [c for c in curves if len(c[0])]
                     if not curves:
@@ -173,22 +259,43 @@ def report(runs: list[str | Path], out: str | Path, title: str = "ailo report") 
                     n = min(len(c[0]) for c in curves)
                     x = curves[0][0][:n]
                     ys = np.stack([c[1][:n] for c in curves])
-                    ax.plot(x, ys.mean(0), style, color=colour, label=label)
+                    ax.plot(x, ys.mean(0), style, color=colour, label=f"{label} ({len(curves)} seeds)")
                     if len(curves) > 1:
                         ax.fill_between(x, ys.min(0), ys.max(0), alpha=0.2 if style == "-" else 0.08, color=colour)
             ax.set_xlabel("env steps (l-MDP)")
             ax.set_ylabel("normalized return (evaluation)")
             ax.set_title(f"{t} ({mm})")
             ax.grid(alpha=0.3)
-            ax.legend(fontsize=8)
+            ax.legend(fontsize=7)
             fig.tight_layout()
-            name = f"curves_{t}_{mm.replace(':', '-').replace('+', '_')}.png"
+            name = f"curves_{t}_{_slug(mm)}.png"
             fig.savefig(tmp / name, dpi=110)
             plt.close(fig)
             figures[f"{t}/{mm}"] = name
-        md += ["", *[f"![{k}]({v})" for k, v in figures.items()]]
+        for r in run_rows:
+            d = next(x for x in data if x["folder"] == r["folder"])
+            evals = [row for row in d["rows"] if _num(row.get("eval_return")) is not None]
+            keys = list(dict.fromkeys(k for row in evals for k in row))
+            cb = io.StringIO()
+            cw = csv.DictWriter(cb, fieldnames=keys, restval="")
+            cw.writeheader()
+            cw.writerows(evals)
+            (tmp / "curves" / f"{_slug(r['task'] + '_' + r['mismatch'] + '_' + r['row'])}_s{r['seed']}.csv").write_text(
+                cb.getvalue())
+        md += ["", *[f"![{k}]({v})" for k, v in figures.items()], "",
+               "Per-run numbers: `runs.csv`; each run's evaluations: `curves/`."]
         (tmp / "report.md").write_text("\n".join(md) + "\n")
         (tmp / "table.csv").write_text(buf.getvalue())
-        summary = {"runs": [d["folder"] for d in data], "rows": table_rows, "figures": figures}
+        (tmp / "runs.csv").write_text(run_buf.getvalue())
+        summary = {"runs": [d["folder"] for d in data], "rows": [{k: v for k, v in r.items() if k != "runs"}
+                                                                  for r in table_rows],
+                   "per_run": run_rows, "figures": figures}
         write_json(tmp / "summary.json", summary)
     return summary
+
+
+def _slug(text: str) -> str:
+    keep = []
+    for ch in text:
+        keep.append(ch if ch.isalnum() or ch in "-_." else ("-" if ch == ":" else "_"))
+    return "".join(keep).strip("_")

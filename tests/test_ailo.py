@@ -9,10 +9,10 @@ from ailo.gridworld import GridWorld
 from ailo.nets import GaussianPolicy, RunningNorm, SquashedGaussianPolicy
 from ailo.ppo import MaxEntPPO, PPOConfig
 from ailo.red import REDConfig, pretrain_red
-from ailo.rewards import Discriminator, make_optimizer, train_classifier
+from ailo.rewards import Discriminator, train_classifier
 from ailo.rollout import Batch
 from ailo.trainer import TrainConfig, Trainer
-from conftest import same_rows
+from conftest import same_rows, synthetic_hopper, tiny_config
 
 
 def test_state_classifier_recovers_the_density_ratio_of_two_gaussians():
@@ -21,7 +21,7 @@ def test_state_classifier_recovers_the_density_ratio_of_two_gaussians():
     torch.manual_seed(0)
     norm = RunningNorm(1)
     d = Discriminator(1, 1, norm, use_state=True, hidden=(32, 32))
-    opt = make_optimizer(d, 3e-3)
+    opt = torch.optim.Adam(d.parameters(), lr=3e-3)
     xe = torch.as_tensor(rng.standard_normal((4000, 1)), dtype=torch.float32)
     xl = torch.as_tensor(rng.standard_normal((4000, 1)) + 1.0, dtype=torch.float32)
     train_classifier(d, opt, xe, xl, updates=1500, batch=256, gp_coef=0.0, rng=rng)
@@ -203,24 +203,12 @@ def test_advisor_picks_the_move_closest_to_the_next_expert_state_in_the_grid_wor
 
 
 def _tiny_ailo(seed=0):
-    return TrainConfig(task="hopper", mismatch="heavy", algo="ailo", steps=3 * 128, seed=seed, eval_every=3,
-                       eval_episodes=1, final_eval_episodes=1, ppo=PPOConfig(n_envs=2, n_steps=64, minibatch=64, epochs=1))
+    return tiny_config("ailo", mismatch="heavy", iterations=3, eval_every=3, seed=seed)
 
 
 @pytest.fixture(scope="module")
 def hopper_demos_and_red():
-    rng = np.random.default_rng(0)
-    from ailo.tasks import make_env
-    env = make_env("hopper")
-    obs, _ = env.reset(seed=0)
-    s, s2 = [], []
-    for _ in range(40):
-        nxt, _, term, _, _ = env.step(rng.uniform(-0.3, 0.3, 3))
-        s.append(obs)
-        s2.append(nxt)
-        obs = env.reset()[0] if term else nxt
-    demos = Demos(np.array(s, np.float32), np.array(s2, np.float32), "hopper", "Hopper-v5", "none", 100.0, 5.0, 1, 0)
-    return demos, pretrain_red(demos, REDConfig(epochs=100, folds=2, ensemble=1))
+    return synthetic_hopper()
 
 
 def test_seeded_ailo_run_repeats_exactly_and_resumes_exactly(tmp_path, hopper_demos_and_red):

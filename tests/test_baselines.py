@@ -16,8 +16,8 @@ from ailo.nets import GaussianPolicy
 from ailo.ppo import MaxEntPPO, PPOConfig
 from ailo.rollout import Batch, collect
 from ailo.vec_env import VecEnv
-from ailo.trainer import TrainConfig, Trainer
-from conftest import same_rows
+from ailo.trainer import Trainer
+from conftest import same_rows, tiny_config
 
 ALGOS = ("gaifo", "vail", "bco", "i2l")
 
@@ -293,9 +293,8 @@ def grid_demos():
 
 
 def tiny(algo, task="hopper", mismatch="heavy", seed=0, iterations=3):
-    return TrainConfig(task=task, mismatch=mismatch, algo=algo, steps=iterations * 128, seed=seed, eval_every=2,
-                       eval_episodes=1, final_eval_episodes=1, checkpoint_every=0, algo_params=FAST.get(algo, {}),
-                       ppo=PPOConfig(n_envs=2, n_steps=64, minibatch=64, epochs=1))
+    return tiny_config(algo, task=task, mismatch=mismatch, iterations=iterations, eval_every=2, seed=seed,
+                       checkpoint_every=0, algo_params=FAST.get(algo, {}))
 
 
 def test_registry_has_every_baseline():

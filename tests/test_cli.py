@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -120,35 +121,60 @@ def test_report_writes_table_and_curves_and_keeps_other_files(pipeline, tmp_path
     ailo("report", tmp_path / "rl", "--out", out, cwd=tmp_path)
     assert (out / "COMMAND.md").read_text() == "keep me"
     assert "| hopper | heavy:2 | rl | 1 |" in (out / "report.md").read_text()
+    assert len(list((out / "curves").glob("*.csv"))) == 1
     assert (out / "curves_hopper_heavy-2.png").stat().st_size > 1000 and (out / "table.csv").exists()
 
 
-def _fake_run(folder: Path, seed: int, evals: list[float], lr: float | None = None) -> Path:
+def _fake_run(folder: Path, seed: int, evals: list[float], lr: float | None = None, forward: float = 500.0,
+              algo: str = "gaifo") -> Path:
     folder.mkdir(parents=True)
     if lr is not None:
         (folder / "config.json").write_text(json.dumps({
             "train": {"steps": 7000, "seed": seed, "ppo": {"lr": lr, "env_workers": seed + 1}},
             "algo_params": {"gp_coef": 10.0}}))
-    rows = ["iteration,env_steps,eval_normalized"] + [f"{i},{1000 * (i + 1)},{v}" for i, v in enumerate(evals)]
+    rows = ["iteration,env_steps,eval_normalized,eval_return"] + [f"{i},{1000 * (i + 1)},{v},{1000 * v}"
+                                                                  for i, v in enumerate(evals)]
     (folder / "curve.csv").write_text("\n".join(rows) + "\n")
     (folder / "metrics.json").write_text(json.dumps({
-        "task": "hopper", "mismatch": "heavy:2", "algo": "gaifo", "seed": seed, "env_steps": 1000 * len(evals),
-        "final_eval_normalized": evals[-1], "train_normalized_last10": 0.5}))
+        "task": "hopper", "mismatch": "heavy:2", "algo": algo, "seed": seed, "env_steps": 1000 * len(evals),
+        "expert_return_mean": 1000.0, "final_eval_normalized": evals[-1], "final_eval_return": 1000 * evals[-1],
+        "final_eval_forward": forward, "final_eval_standing": float(forward < 0.1 * 1000 * evals[-1])}))
     return folder
 
 
-def test_report_averages_seeds_and_the_last_evaluations(tmp_path):
+def test_report_averages_seeds_and_the_last_evaluations_with_sample_std(tmp_path):
     from stages.report import report
 
     a = _fake_run(tmp_path / "a", 0, [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6])  # last 5: 0.2..0.6 -> 0.4
-    b = _fake_run(tmp_path / "b", 1, [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])  # last 5: 0.2
-    summary = report([a, b], tmp_path / "rep")
+    b = _fake_run(tmp_path / "b", 1, [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0], forward=5.0)  # last 5: 0.2; stands
+    summary = report([a, b, a], tmp_path / "rep")           # a run passed twice counts once
     (row,) = summary["rows"]
-    assert row["seeds"] == 2 and row["eval_normalized_last"] == pytest.approx([0.4, 0.2])
+    assert row["seeds"] == 2 and row["seed_list"] == [0, 1]
     table = list(csv.DictReader((tmp_path / "rep" / "table.csv").open()))
-    assert float(table[0]["eval_normalized_mean"]) == pytest.approx(0.8)
-    assert float(table[0]["eval_normalized_last5_mean"]) == pytest.approx(0.3)
-    assert "0.80 ± 0.20" in (tmp_path / "rep" / "report.md").read_text()
+    assert float(table[0]["final_normalized_mean"]) == pytest.approx(0.8)
+    assert float(table[0]["final_normalized_std"]) == pytest.approx(np.std([0.6, 1.0], ddof=1))
+    assert float(table[0]["last5_normalized_mean"]) == pytest.approx(0.3)
+    assert float(table[0]["final_return_mean"]) == pytest.approx(800.0) and table[0]["only_survives"] == "1"
+    md = (tmp_path / "rep" / "report.md").read_text()
+    assert "0.80 ± 0.28" in md and "1 of 2" in md and "1,000" in md
+    per_run = list(csv.DictReader((tmp_path / "rep" / "runs.csv").open()))
+    assert [r["last5_normalized"] for r in per_run] == ["0.4", "0.2"]
+    curve = list(csv.DictReader((tmp_path / "rep" / "curves" / "hopper_heavy-2_gaifo_s1.csv").open()))
+    assert len(curve) == 7 and curve[-1]["eval_normalized"] == "1.0"
+
+
+def test_report_refuses_two_runs_of_one_setting_and_seed_and_corrupt_metrics(tmp_path):
+    from ailo.errors import AiloError
+    from stages.report import report
+
+    a = _fake_run(tmp_path / "a", 0, [0.2])
+    b = _fake_run(tmp_path / "b", 0, [0.4])
+    with pytest.raises(AiloError, match="same setting and seed"):
+        report([a, b], tmp_path / "rep")
+    (b / "metrics.json").write_text("{not json")
+    with pytest.raises(AiloError, match="corrupt"):
+        report([b], tmp_path / "rep")
+    assert not (tmp_path / "rep").exists()
 
 
 def test_report_never_averages_runs_whose_settings_differ_by_more_than_the_seed(tmp_path):
@@ -159,7 +185,7 @@ def test_report_never_averages_runs_whose_settings_differ_by_more_than_the_seed(
     c = _fake_run(tmp_path / "c", 0, [0.9], lr=3e-4)
     rows = {r["algo"]: r for r in report([a, b, c], tmp_path / "rep")["rows"]}
     assert set(rows) == {"gaifo (ppo.lr=0.0001)", "gaifo (ppo.lr=0.0003)"}
-    assert rows["gaifo (ppo.lr=0.0001)"]["seeds"] == 2 and rows["gaifo (ppo.lr=0.0003)"]["eval_normalized"] == [0.9]
+    assert rows["gaifo (ppo.lr=0.0001)"]["seeds"] == 2 and rows["gaifo (ppo.lr=0.0003)"]["seeds"] == 1
     (row,) = report([a, b], tmp_path / "rep2")["rows"]    # one variant: no label
     assert row["algo"] == "gaifo" and row["seeds"] == 2
 

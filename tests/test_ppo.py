@@ -4,7 +4,7 @@ from ailo.ppo import MaxEntPPO, PPOConfig
 from ailo.rollout import collect
 from ailo.vec_env import VecEnv
 from ailo.trainer import TrainConfig, Trainer
-from conftest import same_rows
+from conftest import same_rows, tiny_config
 
 
 def _batch(ppo, n_steps=64):
@@ -70,9 +70,8 @@ def test_ppo_learns_the_grid_world_on_its_true_reward():
 
 
 def _tiny(seed=0, **kw):
-    return TrainConfig(task="hopper", mismatch="light", algo="rl", steps=4 * 256, seed=seed, eval_every=2,
-                       eval_episodes=2, final_eval_episodes=2,
-                       ppo=PPOConfig(n_envs=2, n_steps=128, minibatch=64, epochs=2), **kw)
+    return tiny_config("rl", mismatch="light", iterations=4, eval_every=2, seed=seed, n_steps=128,
+                       ppo={"epochs": 2}, **kw)
 
 
 def test_seeded_runs_repeat_exactly_and_seeds_differ():

@@ -26,6 +26,15 @@ def _builtin() -> None:
 
     for cls in (GAIfO, VAIL, I2L, BCO, AILO, RL):     # the order of reports
         register(cls)
+    from importlib.metadata import entry_points
+
+    for ep in entry_points(group="ailo.algorithms"):   # other packages' algorithms (docs/extending.md)
+        try:
+            register(ep.load())
+        except Exception as e:  # noqa: BLE001 - a broken plugin must not break the built-in algorithms
+            import warnings
+
+            warnings.warn(f"ailo: algorithm plugin {ep.name!r} failed to load: {e}", RuntimeWarning, stacklevel=2)
 
 
 def algorithm_names() -> list[str]:

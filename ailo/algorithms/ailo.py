@@ -1,49 +1,21 @@
 """AILO: Advisor-augmented Imitation Learning from Observations (Gangwani, Zhou, Peng; ICLR 2022).
 
-Algorithm 1 of the paper, with every component of SPEC section 4. Per iteration, after the shared
-loop has rolled out the learner ``pi`` in the l-MDP (``tau``):
+Algorithm 1 of the paper. Per iteration, after the shared loop has rolled out the learner ``pi``
+in the l-MDP (``tau``):
 
 1. :meth:`AILO.update_models`, step 2: the state classifier ``D'(s)``, expert states (label 1) vs
    learner states (label 0); ``rho_e(s) / rho_pi(s) ~= D'/(1-D') = exp(logit)`` (Appendix A.1).
 2. :meth:`AILO.update_models`, step 3 (Eq. 1): the reward network ``f_omega(s, a)`` separates
-   advisor pairs ``(s_e, a ~ pi~(.|s_e))`` (real) from learner pairs ``(s, a)`` of ``tau`` (fake).
-   Eq. 1's Lagrangian ``E_adv[f] - E_pi[f]`` is unbounded in ``f``; as in GAIL we use its
-   classifier form with the R1 gradient penalty, so the learner's reward is *high on pairs that
-   look like the advisor's* (the sign SPEC asks for).
-3. :meth:`AILO.reward` (step 4): ``r_t = reward_form(f_omega(s_t, a_t))``; MaxEnt PPO then
-   optimizes ``r_t - alpha log pi(a_t|s_t)`` (the shared :class:`ailo.ppo.MaxEntPPO`).
+   advisor pairs ``(s_e, a ~ pi~(.|s_e))`` (real) from learner pairs ``(s, a)`` of ``tau`` (fake),
+   as a classifier with the R1 penalty: the learner's reward is high on pairs like the advisor's.
+3. :meth:`AILO.reward` (step 4): ``r_t = reward_form(f_omega(s_t, a_t))``, optimized by the shared
+   MaxEnt PPO.
 4. :meth:`AILO.after_policy` (step 5, Eq. 5): the advisor's importance-sampled score-function
-   gradient ``E_tau[ w(s,a) r_RED(s,s') grad log pi~(a|s) ]`` with
-   ``w = D'(s)/(1-D'(s)) * pi~(a|s)/pi(a|s)`` (:func:`advisor_surrogate`).
+   gradient ``E_tau[ w(s,a) (r_RED(s,s') - b) grad log pi~(a|s) ]`` with
+   ``w = D'(s)/(1-D'(s)) * pi~(a|s)/pi(a|s)`` over the applied action, self-normalized and
+   truncated from above, and ``b`` the weighted mean of r_RED (:func:`advisor_surrogate`).
 
-Importance weights (SPEC: "say which"): by default *self-normalized* (they sum to 1), after
-truncating each raw weight at ``median * is_clip``: with 100 expert states the state classifier's
-ratio spans many orders of magnitude, and truncation at a multiple of the *mean* still lets one
-weight take the whole batch. ``is_weights=clipped`` (raw weights capped at ``is_clip``, averaged
-over n) and ``plain`` (unbiased, unbounded variance) are the alternatives. The effective sample
-size ``(sum w)^2 / sum w^2`` is logged as a fraction of n. Weights are never raised: an earlier
-version also clipped them from below at ``median / is_clip``, which gave samples the advisor would
-never draw a tenth of a typical weight -- and their score ``d log pi~ / d theta`` is huge -- so
-they steered the advisor.
-
-Baseline (SPEC: "subtract a baseline"): available as ``baseline=True`` (the self-normalized
-estimate of ``E[r_RED]``), off by default. On-policy, ``E[b grad log pi~] = 0``; with
-self-normalized weights on the learner's samples, ``sum_i c_i grad log pi~(a_i|s_i)`` is the
-gradient of the weighted log-likelihood of those samples, so subtracting ``b`` pushes the advisor
-away from every sample by ``b`` at every step, and a Gaussian advisor's std shrinks from both
-sides. On Hopper that drove its log-std to the floor and its mean off the learner's actions
-(``is_log_w_mean`` -3e5 within 300k steps). Without the baseline every term pulls toward a
-learner action, weighted by ``c_i * r_RED(s_i, s'_i)``: an importance-weighted, RED-weighted
-regression onto the learner's best transitions, which stays inside the data.
-
-Action space of the ratio and of the score function (``is_actions``): the env clips actions to its
-bounds, so the transitions -- all Eq. 5 rewards -- depend only on the applied action
-``clip(a)``. By default both ``pi~`` and ``pi`` are scored as distributions over the applied action
-(the clipped Gaussian: tail mass at a bound, density inside). With the raw Gaussian densities
-instead, nothing holds the advisor's mean inside the bounds (past them every action has the same
-effect): it drifted to |mean| ~ 130 on Hopper with the log-std at its floor, the log-ratios of the
-learner's samples reached -1e6, the weights carried no information (ESS pinned at the 0.51 that
-a half-high, half-low clip gives) and the advisor acted bang-bang (closed-loop return ~0.01).
+docs/algorithms/ailo.md gives each equation's function, the choices the paper leaves open and why.
 """
 
 from __future__ import annotations

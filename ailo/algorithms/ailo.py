@@ -33,6 +33,7 @@ from ailo.rollout import Batch
 
 IS_MODES = ("self-normalized", "clipped", "plain")
 ADVANTAGES = ("centered", "standardized", "none")
+ADVISOR_UPDATES = ("awr", "pg")
 ADVISOR_REWARDS = ("red", "constant")
 
 
@@ -61,6 +62,16 @@ class AILOParams(DiscParams):
     variance lower), ``standardized`` also divides by the weighted std (scale-free), ``none`` uses
     the reward itself (then every term pulls the advisor toward a learner action: a reward-weighted
     imitation of the learner)."""
+    advisor_update: str = "awr"
+    """awr | pg: how Eq. 4 is optimized from the learner's rollout. ``pg`` is Eq. 5's importance-
+    sampled score-function gradient (:func:`advisor_surrogate`). ``awr`` maximizes Eq. 4 with a KL
+    penalty toward the learner, ``E[r_RED] - beta KL(pi~ || pi)``, whose maximizer is
+    ``pi~ ∝ pi exp(A / beta)``: a regression of the advisor onto the learner's actions weighted by
+    ``rho_e/rho_pi * exp(A / beta)`` (advantage-weighted regression, Peng et al. 2019;
+    :func:`advisor_awr_loss`). It needs no ``pi~/pi`` ratio and cannot leave the learner's support,
+    where ``pg``'s weights lose their overlap and the advisor drifts (docs/algorithms/ailo.md)."""
+    advisor_temperature: float = 1.0
+    """beta of ``awr``, in units of the weighted std of r_RED over the rollout."""
     is_weights: str = "self-normalized"
     """self-normalized | clipped | plain (docs/algorithms/ailo.md)."""
     is_clip: float = 10.0
@@ -71,6 +82,7 @@ class AILOParams(DiscParams):
         super().check()
         for name, value, allowed in (("is-weights", self.is_weights, IS_MODES),
                                      ("advisor-advantage", self.advisor_advantage, ADVANTAGES),
+                                     ("advisor-update", self.advisor_update, ADVISOR_UPDATES),
                                      ("advisor-reward", self.advisor_reward, ADVISOR_REWARDS)):
             if value not in allowed:
                 raise AiloError(f"unknown {name} {value!r}: use one of {', '.join(allowed)}")
@@ -121,6 +133,22 @@ def advisor_surrogate(logp_adv: torch.Tensor, logp_beh: torch.Tensor, log_state_
     loss = -(c * adv * logp_adv).sum()
     return loss, {"is_ess": ess, "is_w_max": float(c.max() / total) if total > 0 else 0.0,
                   "advisor_objective": objective, "is_log_w_mean": float(log_w.mean())}
+
+
+def advisor_awr_loss(logp_adv: torch.Tensor, log_state_ratio: torch.Tensor, reward: torch.Tensor,
+                     temperature: float = 1.0, mode: str = "self-normalized", clip: float = 10.0
+                     ) -> tuple[torch.Tensor, dict]:
+    """Negative weighted log-likelihood of the learner's actions, the weights
+    ``rho_e/rho_pi(s) * exp((r - b) / (temperature * sigma))`` normalized by :func:`importance_weights`
+    (``b``, ``sigma``: the mean and std of ``r`` under the state weights alone)."""
+    with torch.no_grad():
+        c_s, _ = importance_weights(log_state_ratio, mode, clip)
+        total = c_s.sum()
+        b = (c_s * reward).sum() / total
+        sigma = ((c_s * (reward - b).pow(2)).sum() / total).sqrt().clamp_min(1e-12)
+        c, ess = importance_weights(log_state_ratio + (reward - b) / (temperature * sigma), mode, clip)
+    loss = -(c * logp_adv).sum()
+    return loss, {"is_ess": ess, "is_w_max": float(c.max() / c.sum()), "advisor_objective": float(b)}
 
 
 class AILO(Adversarial):
@@ -178,8 +206,12 @@ class AILO(Adversarial):
         stats: dict = {}
         for _ in range(p.advisor_updates):
             logp_adv = self.advisor.log_prob_applied(obs_t, raw_t)
-            loss, stats = advisor_surrogate(logp_adv, logp_beh, log_ratio, signal, p.is_weights, p.is_clip,
-                                            p.advisor_advantage)
+            if p.advisor_update == "awr":
+                loss, stats = advisor_awr_loss(logp_adv, log_ratio, signal, p.advisor_temperature, p.is_weights,
+                                               p.is_clip)
+            else:
+                loss, stats = advisor_surrogate(logp_adv, logp_beh, log_ratio, signal, p.is_weights, p.is_clip,
+                                                p.advisor_advantage)
             if p.advisor_entropy > 0:
                 loss = loss - p.advisor_entropy * self.advisor.mean_entropy(self.expert_t, self.ctx.torch_gen)
             self.advisor_opt.zero_grad(set_to_none=True)
@@ -235,4 +267,4 @@ class AILO(Adversarial):
             out[f"{name}_red_onestep"] = float(self.red.score(s_e, np.array(nxt)).mean())
         return out
 
-__all__ = ["AILO", "AILOParams", "advisor_surrogate", "importance_weights"]
+__all__ = ["AILO", "AILOParams", "advisor_awr_loss", "advisor_surrogate", "importance_weights"]

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 import torch
 
-from ailo.algorithms.ailo import AILO, AILOParams, advisor_surrogate, importance_weights
+from ailo.algorithms.ailo import AILO, AILOParams, advisor_awr_loss, advisor_surrogate, importance_weights
 from ailo.algorithms.base import Context
 from ailo.demos import Demos
 from ailo.gridworld import GridWorld
@@ -153,6 +153,33 @@ def test_advisor_with_a_baseline_finds_the_reward_peak_and_without_it_imitates_t
     assert float(mu0.grad) == 0.0
 
 
+def test_awr_advisor_moves_to_the_reward_within_the_behaviours_support():
+    # behaviour N(0, 1), reward exp(-(a - 0.5)^2 / 0.1): the KL-regularized optimum pi ∝ pi_b exp(A / beta)
+    rng = np.random.default_rng(0)
+    a = torch.as_tensor(rng.standard_normal(4000), dtype=torch.float32)
+    r = torch.exp(-(a - 0.5) ** 2 / 0.1)
+    mu, log_std = torch.zeros((), requires_grad=True), torch.zeros((), requires_grad=True)
+    opt = torch.optim.Adam([mu, log_std], lr=1e-2)
+    for _ in range(800):
+        logp = torch.distributions.Normal(mu, log_std.exp()).log_prob(a)
+        loss, stats = advisor_awr_loss(logp, torch.zeros(len(a)), r, temperature=0.5)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    # the weighted MLE's fixed point: the exp(A / beta)-weighted sample's mean and std
+    w = np.exp((r.numpy() - r.numpy().mean()) / (0.5 * r.numpy().std()))
+    w = np.minimum(w, np.median(w) * 10)
+    w /= w.sum()
+    m = float((w * a.numpy()).sum())
+    sd = float(np.sqrt((w * (a.numpy() - m) ** 2).sum()))
+    assert float(mu) == pytest.approx(m, abs=0.02) and float(log_std.exp()) == pytest.approx(sd, rel=0.05)
+    assert 0.2 < m < 0.6 and sd < 0.8 and stats["is_ess"] > 0.1      # toward the peak, on the data
+    # a constant reward leaves only the state weights: plain imitation of the behaviour
+    loss, _ = advisor_awr_loss(torch.distributions.Normal(torch.tensor(0.0), 1.0).log_prob(a), torch.zeros(len(a)),
+                               torch.ones_like(r))
+    assert float(loss) == pytest.approx(float(-torch.distributions.Normal(0.0, 1.0).log_prob(a).mean()), rel=1e-5)
+
+
 def test_importance_weights_self_normalize_and_report_ess():
     c, ess = importance_weights(torch.zeros(10), "self-normalized", 10.0)
     assert float(c.sum()) == pytest.approx(1.0) and ess == pytest.approx(1.0)
@@ -170,7 +197,8 @@ def _grid_demos():
     return Demos(s.astype(np.float32), s2.astype(np.float32), "grid", "grid", "none", 1.0, 0.0, 1, 0)
 
 
-def test_advisor_picks_the_move_closest_to_the_next_expert_state_in_the_grid_world():
+@pytest.mark.parametrize("update", ["awr", "pg"])
+def test_advisor_picks_the_move_closest_to_the_next_expert_state_in_the_grid_world(update):
     torch.manual_seed(0)
     demos = _grid_demos()
     red = pretrain_red(demos, REDConfig(epochs=400, folds=5, ensemble=5))
@@ -178,7 +206,7 @@ def test_advisor_picks_the_move_closest_to_the_next_expert_state_in_the_grid_wor
     ppo = MaxEntPPO(env.observation_space, env.action_space, PPOConfig(n_steps=40, minibatch=8))
     ctx = Context(ppo, env.observation_space, env.action_space, np.random.default_rng(0),
                   torch.Generator().manual_seed(0), demos, red)
-    algo = AILO(ctx, AILOParams(advisor_lr=1e-3, advisor_entropy=0.05))
+    algo = AILO(ctx, AILOParams(advisor_lr=1e-3, advisor_entropy=0.05, advisor_update=update))
     # l-MDP data of a uniform learner at every expert state: all 8 moves
     s, a, s2 = [], [], []
     for i in range(env.size - 1):
@@ -268,7 +296,7 @@ def test_learner_visits_the_expert_states_in_the_grid_world(tmp_path):
                       # pay for wandering (MaxEnt RL's survival bias; this test is about the reward)
                       ppo=PPOConfig(n_envs=4, n_steps=128, minibatch=128, lr=1e-3, init_alpha=1e-4, alpha_lr=0.0),
                       algo_params={"disc-lr": 1e-3, "advisor-lr": 1e-3, "advisor-entropy": 0.05, "gp-coef": 1.0,
-                                   "reward-form": "airl", "advisor-advantage": "centered"})
+                                   "reward-form": "airl", "advisor-update": "pg", "advisor-advantage": "centered"})
     tr = Trainer(cfg, demos, red)
     tr.run()
     env = GridWorld(allow_diagonal=False)

@@ -34,6 +34,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from ailo.config import check, setting
+from ailo.errors import AiloError
 from ailo.nets import POLICY_KINDS, RunningNorm, ValueNet, default_entropy_target, make_policy
 from ailo.rollout import Batch, gae
 
@@ -43,70 +45,53 @@ ENTROPY_BONUSES = ("loss", "reward")
 
 @dataclass
 class PPOConfig:
-    """Hyperparameters of MaxEnt PPO (defaults: the paper's Table 3)."""
+    """Hyperparameters of MaxEnt PPO: the one recipe every algorithm and the benchmarks use."""
 
-    n_envs: int = 1
-    """Environments stepped in lock-step."""
-    n_steps: int = 2048
-    """Rollout length per env per iteration."""
-    env_workers: int = 1
-    """Processes stepping the envs (1: all in this process). Results do not depend on it."""
-    minibatch: int = 64
-    """Minibatch size of the PPO update."""
-    epochs: int = 5
-    """Passes over the rollout per iteration."""
-    lr: float = 1e-4
-    """Adam learning rate of policy and critic."""
-    lr_anneal: bool = False
-    """Decay the learning rate linearly to 0 over the run."""
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    clip: float = 0.2
-    """PPO ratio clipping."""
-    vf_coef: float = 0.5
-    max_grad_norm: float = 0.5
-    target_kl: float | None = None
-    """Stop an iteration's epochs once a minibatch's approx KL exceeds 1.5 x target_kl (None: never)."""
-    hidden: tuple = (64, 64)
-    """Hidden layers of policy and critic (tanh)."""
-    policy: str = "tanh"
-    """Continuous-action policy family: ``tanh`` (a Gaussian squashed into the action bounds, whose
-    entropy is the applied action's) or ``gaussian`` (clipped by the env; entropy of the raw sample)."""
-    init_alpha: float = 1e-3
-    """Initial entropy coefficient. Small: with a learned reward, a larger bonus can outweigh the
-    reward and make the learner maximize entropy instead (results/superseded/hopper_v1)."""
-    alpha_lr: float = 5e-2
-    """Step size of log(alpha): ``alpha_updates`` plain gradient steps per iteration on
-    ``log(alpha) * (H - H_target)``, so log(alpha) moves by ``alpha_lr * alpha_updates`` per nat of
-    entropy gap and per iteration (an integral controller on the gap; no momentum to overshoot)."""
-    alpha_min: float = 1e-4
-    """Floor of alpha. Without one, alpha decays for as long as the entropy is above the target and
-    takes hundreds of iterations to climb back when the entropy reaches it."""
-    alpha_updates: int = 5
-    entropy_bonus: str = "reward"
-    """How alpha's entropy term enters PPO: ``reward`` adds ``-alpha log pi(a_t|s_t)`` to each step's
-    reward (the MaxEnt RL form of the AILO paper); ``loss`` adds ``alpha * H(pi(.|s))`` at the
-    rollout's states to PPO's objective instead (the entropy's gradient directly, lower variance;
-    a Monte Carlo estimate for the squashed policy)."""
-    entropy_target: float | None = None
-    """Target entropy; ``None`` means ``-|A|`` (continuous) or ``0.5 log n`` (discrete)."""
-    normalize_obs: bool = True
-    normalize_reward: bool = False
+    n_envs: int = setting(4, "Environments stepped in lock-step.", min=1)
+    n_steps: int = setting(512, "Rollout length per env per iteration.", min=1)
+    env_workers: int = setting(1, "Processes stepping the envs (1: all in this process); results do not depend on it.",
+                               min=1)
+    minibatch: int = setting(64, "Minibatch size of the PPO update.", min=1)
+    epochs: int = setting(10, "Passes over the rollout per iteration.", min=1)
+    lr: float = setting(3e-4, "Adam learning rate of policy and critic.", min=0.0)
+    lr_anneal: bool = setting(True, "Decay the learning rate linearly to 0 over the run.")
+    gamma: float = setting(0.99, "Discount factor.", min=0.0, max=1.0)
+    gae_lambda: float = setting(0.95, "GAE lambda.", min=0.0, max=1.0)
+    clip: float = setting(0.2, "PPO ratio clipping.", min=0.0, min_exclusive=True)
+    vf_coef: float = setting(0.5, "Weight of the value loss.", min=0.0)
+    max_grad_norm: float = setting(0.5, "Gradient-norm clip of each update.", min=0.0, min_exclusive=True)
+    target_kl: float | None = setting(None, "Stop an iteration's epochs once a minibatch's approx KL exceeds "
+                                            "1.5 x target-kl (none: never).", min=0.0, min_exclusive=True,
+                                      optional=True)
+    hidden: tuple = setting((64, 64), "Hidden layers of policy and critic (tanh).", min=1)
+    policy: str = setting("tanh", "Continuous-action policy family: tanh (a Gaussian squashed into the action "
+                                  "bounds, whose entropy is the applied action's) or gaussian (clipped by the env).",
+                          choices=POLICY_KINDS)
+    init_alpha: float = setting(1e-3, "Initial entropy coefficient.", min=0.0, min_exclusive=True)
+    alpha_lr: float = setting(5e-2, "Step size of log(alpha): per iteration it moves by alpha-lr x alpha-updates "
+                                    "per nat of entropy gap (an integral controller; 0 keeps alpha fixed).", min=0.0)
+    alpha_min: float = setting(1e-4, "Floor of alpha, so it can climb back within a few iterations once the entropy "
+                                     "falls below the target.", min=0.0, min_exclusive=True)
+    alpha_updates: int = setting(5, "Steps on log(alpha) per iteration.", min=0)
+    entropy_bonus: str = setting("reward", "How the entropy term enters PPO: reward (-alpha log pi(a|s) in each "
+                                           "step's reward, the paper's MaxEnt RL) or loss (alpha H(pi(.|s)) in the "
+                                           "objective).", choices=ENTROPY_BONUSES)
+    entropy_target: float | None = setting(None, "Target entropy (none: -|A| for continuous actions, 0.5 log n "
+                                                 "for discrete).", optional=True)
+    normalize_obs: bool = setting(True, "Running normalization of the learner's observations.")
+    normalize_reward: bool = setting(True, "Divide the reward by the running std of the discounted return.")
+
+    def __post_init__(self) -> None:
+        check(self)
+        if self.minibatch > self.batch_size:
+            raise AiloError(f"minibatch {self.minibatch} exceeds the rollout of {self.n_envs} envs x {self.n_steps} "
+                            f"steps = {self.batch_size}: lower --minibatch or raise --n-steps")
+        if self.init_alpha < self.alpha_min:
+            raise AiloError(f"init-alpha {self.init_alpha:g} is below alpha-min {self.alpha_min:g}: raise init-alpha")
 
     @property
     def batch_size(self) -> int:
         return self.n_envs * self.n_steps
-
-    def validate(self) -> None:
-        for name in ("n_envs", "n_steps", "minibatch", "epochs"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be at least 1")
-        if self.entropy_bonus not in ENTROPY_BONUSES:
-            raise ValueError(f"unknown entropy-bonus {self.entropy_bonus!r}: use one of {', '.join(ENTROPY_BONUSES)}")
-        if self.policy not in POLICY_KINDS:
-            raise ValueError(f"unknown policy {self.policy!r}: use one of {', '.join(POLICY_KINDS)}")
-        if self.minibatch > self.batch_size:
-            raise ValueError(f"minibatch {self.minibatch} exceeds the rollout size {self.batch_size}")
 
 
 def linear_decay(opt: torch.optim.Optimizer, base_lr: float, progress: float) -> None:
@@ -120,7 +105,6 @@ class MaxEntPPO:
     """Policy, critic, normalizer and entropy coefficient, with their optimizers."""
 
     def __init__(self, obs_space: gym.Space, act_space: gym.Space, cfg: PPOConfig, total_iterations: int = 1):
-        cfg.validate()
         self.cfg = cfg
         self.policy = make_policy(obs_space, act_space, cfg.hidden, cfg.policy)
         self.value = ValueNet(obs_space.shape[0], cfg.hidden)

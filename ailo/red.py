@@ -34,6 +34,7 @@ import torch
 from torch import nn
 
 from ailo.checkpoint import load_state, save_state
+from ailo.config import check, setting
 from ailo.demos import Demos
 from ailo.errors import AiloError
 from ailo.nets import RunningNorm, mlp
@@ -46,34 +47,26 @@ CALIBRATIONS = ("noise-curve", "heldout")
 class REDConfig:
     """Pretraining settings of RED."""
 
-    out_dim: int = 64
-    """K, the width of the random features."""
-    hidden: tuple = (128, 128)
-    """Hidden layers (tanh) of both networks."""
-    epochs: int = 3000
-    """Full-batch Adam steps on the expert pairs."""
-    lr: float = 1e-3
-    folds: int = 5
-    """Folds of the held-out split that calibrates lambda."""
-    ensemble: int = 5
-    """Independent (random target, predictor) pairs whose errors are averaged: one random target
-    fit on 50 points ranks far-off transitions with a large seed-to-seed variance; the mean of a
-    few does not."""
-    seed: int = 0
-    calibration: str = "noise-curve"
-    """noise-curve | heldout: how lambda is chosen (see the module docstring)."""
-    target_levels: tuple = (0.2, 0.5, 1.0)
-    """N/S levels of the noise-curve fit."""
-    target_scores: tuple = (0.75, 0.35, 0.08)
-    """Mean scores the noise-curve fit aims for at ``target_levels``."""
+    out_dim: int = setting(64, "K, the width of the random features.", min=1)
+    hidden: tuple = setting((128, 128), "Hidden layers (tanh) of both networks.", min=1)
+    epochs: int = setting(3000, "Full-batch Adam steps on the expert pairs.", min=1)
+    lr: float = setting(1e-3, "Adam learning rate of the predictor.", min=0.0, min_exclusive=True)
+    folds: int = setting(5, "Folds of the held-out split (lambda with calibration=heldout; reported either way).",
+                         min=2)
+    ensemble: int = setting(5, "Independent (random target, predictor) pairs whose errors are averaged.", min=1)
+    seed: int = setting(0, "Seed of the networks, the folds and the calibration noise.", min=0)
+    calibration: str = setting("noise-curve", "How lambda is chosen: noise-curve (fitted to target scores of "
+                                              "noise-perturbed expert pairs) or heldout (ln 2 / median held-out "
+                                              "error).", choices=CALIBRATIONS)
+    target_levels: tuple = setting((0.2, 0.5, 1.0), "N/S levels of the noise-curve fit.", min=0.0,
+                                   min_exclusive=True)
+    target_scores: tuple = setting((0.75, 0.35, 0.08), "Mean scores the noise-curve fit aims for at target-levels.",
+                                   min=0.0, min_exclusive=True, max=0.999999)
 
-    def check(self) -> None:
-        if self.calibration not in CALIBRATIONS:
-            raise AiloError(f"unknown RED calibration {self.calibration!r}: use one of {', '.join(CALIBRATIONS)}")
-        if len(self.target_levels) != len(self.target_scores) or not self.target_levels:
-            raise AiloError("target-levels and target-scores must have the same, non-zero length")
-        if not all(0.0 < v < 1.0 for v in self.target_scores) or not all(v > 0 for v in self.target_levels):
-            raise AiloError("target scores must lie strictly between 0 and 1 and levels be positive")
+    def __post_init__(self) -> None:
+        check(self)
+        if len(self.target_levels) != len(self.target_scores):
+            raise AiloError("target-levels and target-scores must have the same length")
 
 
 class RED:
@@ -183,7 +176,6 @@ def fit_lambda(errors: list[np.ndarray], targets) -> float:
 def pretrain_red(demos: Demos, cfg: REDConfig | None = None) -> RED:
     """Pretrain RED on ``demos`` and calibrate lambda by the rule of the module docstring."""
     cfg = cfg or REDConfig()
-    cfg.check()
     s = demos.observations.astype(np.float64)
     s2 = demos.next_observations.astype(np.float64)
     n = len(s)

@@ -12,7 +12,7 @@ import csv
 import io
 import math
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Callable
 
@@ -22,6 +22,7 @@ import torch
 from ailo.algorithms import Context, build_params, get_algorithm
 from ailo.algorithms.base import INPUTS
 from ailo.checkpoint import atomic_write, load_state, save_state
+from ailo.config import check_field, setting
 from ailo.demos import Demos
 from ailo.errors import AiloError
 from ailo.evaluation import Evaluator
@@ -35,25 +36,26 @@ from ailo.tasks import get_task, make_env, parse_mismatch
 class TrainConfig:
     """One training run."""
 
-    task: str = "hopper"
-    """Task name (see ``ailo.tasks.TASKS``)."""
-    mismatch: str = "none"
-    """The l-MDP: the mismatch applied to the task where the learner acts."""
-    algo: str = "rl"
-    """Algorithm name (see ``ailo.algorithms``)."""
-    steps: int = 1_000_000
-    """Training env steps (rounded up to whole iterations)."""
-    seed: int = 0
+    task: str = setting("hopper", "Task name (ailo.tasks.TASKS).")
+    mismatch: str = setting("none", "The l-MDP: the mismatch applied to the task where the learner acts.")
+    algo: str = setting("rl", "Algorithm name (ailo.algorithms).")
+    steps: int = setting(1_000_000, "Training env steps (rounded up to whole iterations).", min=1, max=10**12)
+    seed: int = setting(0, "Seed of every random number generator of the run.", min=0, max=2**31 - 1)
     ppo: PPOConfig = field(default_factory=PPOConfig)
     algo_params: dict = field(default_factory=dict)
     """Overrides of the algorithm's ``Params`` dataclass (dash- or underscore-case keys)."""
-    eval_every: int = 25
-    """Evaluate every this many iterations (0: only at the end)."""
-    eval_episodes: int = 5
-    """Episodes per evaluation during training (the final one uses ``final_eval_episodes``)."""
-    final_eval_episodes: int = 10
-    checkpoint_every: int = 10
-    """Write a resumable checkpoint every this many iterations (0: only at the end)."""
+    eval_every: int = setting(20, "Evaluate every this many iterations (0: only at the end).", min=0)
+    eval_episodes: int = setting(5, "Episodes per evaluation during training.", min=1)
+    final_eval_episodes: int = setting(10, "Episodes of the final evaluation.", min=1)
+    checkpoint_every: int = setting(10, "Write a resumable checkpoint every this many iterations (0: only at the "
+                                        "end).", min=0)
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            if f.metadata:
+                check_field(f, getattr(self, f.name))
+        spec = get_task(self.task)
+        parse_mismatch(self.mismatch, spec)
 
     @property
     def iterations(self) -> int:
@@ -85,7 +87,7 @@ class Trainer:
         self.spec = get_task(cfg.task)
         self.mismatch = parse_mismatch(cfg.mismatch, self.spec)
         algo_cls = get_algorithm(cfg.algo)
-        params = build_params(algo_cls.Params, cfg.algo_params)
+        params = build_params(algo_cls.Params, cfg.algo_params, what=f"--algo {cfg.algo}")
         given = {"demos": demos, "red": red}
         for need in algo_cls.requires:
             if given.get(need) is None:

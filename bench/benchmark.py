@@ -25,25 +25,20 @@ from pathlib import Path
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-#: PPO settings of every benchmark run: SPEC section 3 (lr 1e-4, 5 epochs) on 4 envs x 512 steps,
-#: minibatch 64; a small, fast-adapting alpha so the entropy bonus never outweighs a learned reward.
-#: results/ also has runs with ``--ppo lr=3e-4 --ppo epochs=10`` (the expert's settings).
-PPO = {"n_envs": 4, "n_steps": 512, "minibatch": 64, "epochs": 5, "lr": 1e-4, "init_alpha": 1e-3, "alpha_lr": 1e-2}
-#: Per-algorithm changes to PPO. The RL oracle is an upper reference, not an imitation method: it
-#: is trained like the expert, with return-based reward scaling (the env reward is ~3 per step,
-#: and the unscaled returns slow its critic down: results/superseded/hopper_v2).
-PPO_BY_ALGO = {"rl": {"normalize_reward": True}}
-#: Per-algorithm settings used in the benchmark (everything else: the Params defaults).
-PARAMS = {"ailo": {"advisor-lr": 1e-3}}
+#: Every benchmark run uses the library's defaults (ailo.ppo.PPOConfig and each algorithm's
+#: Params): the one recipe of the README, params.yaml and `ailo train`. Overrides (--ppo, --param)
+#: are for ablations and are written into the report's COMMAND.md.
+PPO: dict = {}
+PARAMS: dict = {}
 
 
 def _typed(cls: type, overrides: dict) -> dict:
     """``overrides`` (strings from the command line, or values) coerced to the types of ``cls``'s
-    fields, by the same parser the stages use (:func:`ailo.algorithms.build_params`); raises
-    :class:`ailo.errors.AiloError` on an unknown key or a malformed value."""
-    from ailo.algorithms import build_params
+    fields and checked, by the parser the stages use (:func:`ailo.config.build`); raises
+    :class:`ailo.errors.AiloError` on an unknown key, a malformed or an out-of-bounds value."""
+    from ailo.config import build
 
-    built = build_params(cls, overrides)
+    built = build(cls, overrides)
     return {key: getattr(built, key.replace("-", "_")) for key in overrides}
 
 
@@ -106,7 +101,7 @@ def parser() -> argparse.ArgumentParser:
 
 def make_jobs(args: argparse.Namespace, ap: argparse.ArgumentParser) -> list[dict]:
     """One job per (mismatch, algorithm, seed), with its PPO and algorithm settings resolved."""
-    ppo = {a: {**PPO, **PPO_BY_ALGO.get(a, {})} for a in args.algos}
+    ppo = {a: dict(PPO) for a in args.algos}
     params = {a: dict(PARAMS.get(a, {})) for a in args.algos}
     for item in args.ppo:
         key, sep, val = item.partition("=")

@@ -20,7 +20,7 @@ def ppo_config(overrides: dict | None = None, **explicit) -> PPOConfig:
     """A :class:`PPOConfig` from explicit options (None = default) plus ``key=value`` overrides."""
     merged = {k: v for k, v in explicit.items() if v is not None}
     merged.update(overrides or {})
-    return build_params(PPOConfig, merged)
+    return build_params(PPOConfig, merged, what="MaxEnt PPO (--ppo)")
 
 
 def _fmt(v) -> str:

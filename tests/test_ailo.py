@@ -172,7 +172,8 @@ def test_awr_advisor_moves_to_the_reward_within_the_behaviours_support():
     w /= w.sum()
     m = float((w * a.numpy()).sum())
     sd = float(np.sqrt((w * (a.numpy() - m) ** 2).sum()))
-    assert float(mu) == pytest.approx(m, abs=0.02) and float(log_std.exp()) == pytest.approx(sd, rel=0.05)
+    assert float(mu.detach()) == pytest.approx(m, abs=0.02)
+    assert float(log_std.detach().exp()) == pytest.approx(sd, rel=0.05)
     assert 0.2 < m < 0.6 and sd < 0.8 and stats["is_ess"] > 0.1      # toward the peak, on the data
     # a constant reward leaves only the state weights: plain imitation of the behaviour
     loss, _ = advisor_awr_loss(torch.distributions.Normal(torch.tensor(0.0), 1.0).log_prob(a), torch.zeros(len(a)),
@@ -203,7 +204,7 @@ def test_advisor_picks_the_move_closest_to_the_next_expert_state_in_the_grid_wor
     demos = _grid_demos()
     red = pretrain_red(demos, REDConfig(epochs=400, folds=5, ensemble=5))
     env = GridWorld(allow_diagonal=False)
-    ppo = MaxEntPPO(env.observation_space, env.action_space, PPOConfig(n_steps=40, minibatch=8))
+    ppo = MaxEntPPO(env.observation_space, env.action_space, PPOConfig(n_envs=1, n_steps=40, minibatch=8))
     ctx = Context(ppo, env.observation_space, env.action_space, np.random.default_rng(0),
                   torch.Generator().manual_seed(0), demos, red)
     algo = AILO(ctx, AILOParams(advisor_lr=1e-3, advisor_entropy=0.05, advisor_update=update))
@@ -280,7 +281,7 @@ def test_lr_anneal_decays_every_own_optimizer_on_ppos_schedule_and_resumes_exact
     c.run()
     same_rows(a.rows, c.rows)
     plain = _tiny_ailo()
-    plain.algo_params = {"advisor-lr": 1e-3}
+    plain.algo_params = {"advisor-lr": 1e-3, "lr-anneal": False}
     u = Trainer(plain, demos, red)
     u.run()
     assert u.rows[0]["f_loss"] == a.rows[0]["f_loss"]       # iteration 1 runs at the base rates

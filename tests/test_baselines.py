@@ -31,7 +31,7 @@ def toy_ctx(demos, obs_dim, act_space=None, seed=0):
     act_space = act_space or gym.spaces.Box(-1.0, 1.0, (2,), dtype=np.float64)
     obs_space = gym.spaces.Box(-np.inf, np.inf, (obs_dim,), dtype=np.float64)
     torch.manual_seed(seed)
-    ppo = MaxEntPPO(obs_space, act_space, PPOConfig(n_steps=64, minibatch=64))
+    ppo = MaxEntPPO(obs_space, act_space, PPOConfig(n_envs=1, n_steps=64, minibatch=64))
     return Context(ppo, obs_space, act_space, np.random.default_rng(seed), torch.Generator().manual_seed(seed), demos)
 
 

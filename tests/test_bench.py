@@ -19,9 +19,7 @@ def test_benchmark_jobs_share_ppo_settings_and_take_scoped_overrides():
                  "--ppo", "lr=3e-4", "--ppo", "rl.epochs=2", "--param", "ailo.advisor-lr=0.01")
     assert len(jobs) == 8 and {j["ppo"]["lr"] for j in jobs} == {3e-4}
     by = {(j["algo"], j["mismatch"], j["seed"]): j for j in jobs}
-    assert by["rl", "drag", 1]["ppo"]["epochs"] == 2 and by["ailo", "drag", 1]["ppo"]["epochs"] == benchmark.PPO["epochs"]
-    assert by["rl", "heavy", 0]["ppo"]["normalize_reward"] is True        # the oracle's reward scaling
-    assert "normalize_reward" not in by["ailo", "heavy", 0]["ppo"]
+    assert by["rl", "drag", 1]["ppo"]["epochs"] == 2 and "epochs" not in by["ailo", "drag", 1]["ppo"]  # the default
     assert by["ailo", "heavy", 0]["params"]["advisor-lr"] == 0.01 and by["rl", "heavy", 0]["params"] == {}
     assert by["ailo", "heavy", 1]["out"].endswith("ailo-heavy-s1")
 

@@ -59,7 +59,7 @@ def test_pipeline_end_to_end(pipeline):
     (["train", "--algo", "dagger", "--task", "hopper", "--mismatch", "heavy", "--out", "x"], "unknown algorithm"),
     (["train", "--algo", "ailo", "--task", "hopper", "--mismatch", "heavy", "--out", "x"], "pass --demos"),
     (["train", "--algo", "rl", "--task", "hopper", "--mismatch", "heavy", "--out", "x", "--param", "foo=1"],
-     "unknown parameter 'foo'"),
+     "unknown setting 'foo'"),
     (["collect-expert", "--expert", "missing_dir", "--out", "d.h5"], "does not exist"),
     (["evaluate", "--policy", "missing_dir"], "does not exist"),
     (["pretrain-red", "--demos", "missing.h5", "--out", "r"], "does not exist"),

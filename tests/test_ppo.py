@@ -7,6 +7,11 @@ from ailo.trainer import TrainConfig, Trainer
 from conftest import same_rows, tiny_config
 
 
+def _cfg(**kw):
+    """One env, the update without annealing or reward scaling, unless a test says otherwise."""
+    return PPOConfig(**{"n_envs": 1, "epochs": 5, "lr_anneal": False, "normalize_reward": False, **kw})
+
+
 def _batch(ppo, n_steps=64):
     vec = VecEnv("hopper", "none", 1, seed=0)
     vec.reset()
@@ -17,7 +22,7 @@ def test_alpha_falls_when_entropy_is_above_target_and_rises_below():
     vec = VecEnv("hopper", "none", 1, seed=0)
     for target, direction in ((-3.0, -1), (50.0, +1)):    # initial entropy: ~1.6 nats (at most 3 log 2)
         ppo = MaxEntPPO(vec.observation_space, vec.action_space,
-                        PPOConfig(n_steps=64, minibatch=32, entropy_target=target))
+                        _cfg(n_steps=64, minibatch=32, entropy_target=target))
         a0 = ppo.alpha
         batch = _batch(ppo)
         for _ in range(3):
@@ -34,7 +39,7 @@ def test_alpha_holds_the_applied_actions_entropy_at_its_target():
     ends = {}
     for alpha_lr, bonus in ((0.0, "reward"), (0.05, "reward"), (0.05, "loss")):
         ppo = MaxEntPPO(vec.observation_space, vec.action_space,
-                        PPOConfig(n_steps=256, minibatch=64, epochs=4, lr=3e-3, entropy_target=0.0, init_alpha=1e-3,
+                        _cfg(n_steps=256, minibatch=64, epochs=4, lr=3e-3, entropy_target=0.0, init_alpha=1e-3,
                                   alpha_lr=alpha_lr, entropy_bonus=bonus))
         rng = np.random.default_rng(0)
         trace = []
@@ -50,7 +55,7 @@ def test_alpha_holds_the_applied_actions_entropy_at_its_target():
 
 def test_shaped_reward_subtracts_alpha_log_pi():
     vec = VecEnv("hopper", "none", 1, seed=0)
-    ppo = MaxEntPPO(vec.observation_space, vec.action_space, PPOConfig(n_steps=64, minibatch=32, init_alpha=0.5,
+    ppo = MaxEntPPO(vec.observation_space, vec.action_space, _cfg(n_steps=64, minibatch=32, init_alpha=0.5,
                                                                        entropy_bonus="reward"))
     batch = _batch(ppo)
     shaped = ppo.shaped_reward(batch, batch.env_reward)
@@ -103,7 +108,7 @@ def test_target_kl_stops_the_epochs_early():
     runs = {}
     for target in (None, 1e-6):
         ppo = MaxEntPPO(vec.observation_space, vec.action_space,
-                        PPOConfig(n_steps=256, minibatch=32, epochs=5, lr=1e-3, target_kl=target))
+                        _cfg(n_steps=256, minibatch=32, epochs=5, lr=1e-3, target_kl=target))
         batch = _batch(ppo, 256)
         runs[target] = ppo.update(batch, batch.env_reward, np.random.default_rng(0))["ppo_epochs"]
     assert runs[None] == 5 and runs[1e-6] < 2

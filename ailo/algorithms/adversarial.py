@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from ailo.algorithms.base import Algorithm, Context
-from ailo.errors import AiloError
+from ailo.config import check, setting
 from ailo.rewards import REWARD_FORMS, DiscStats, Discriminator, reward_from_logits, train_classifier
 from ailo.rollout import Batch
 
@@ -25,29 +25,21 @@ from ailo.rollout import Batch
 class DiscParams:
     """The discriminator / reward network family: the same defaults for every adversarial method."""
 
-    disc_lr: float = 1e-4
-    """Adam learning rate of the discriminator."""
-    disc_updates: int = 5
-    """Discriminator gradient steps per iteration."""
-    disc_batch: int = 128
-    """Rows of each class (real, fake) per discriminator minibatch, drawn with replacement."""
-    disc_hidden: tuple = (128, 128, 128)
-    """Hidden layers of the discriminator MLP (tanh)."""
-    gp_coef: float = 10.0
-    """Weight of the R1 gradient penalty on the real samples (as gp_coef / 2 * E||grad||^2)."""
-    reward_form: str = "gail"
-    """Learner reward from the discriminator's logit: gail (softplus), airl (logit) or logd."""
-    lr_anneal: bool = False
-    """Decay the learning rates of the algorithm's own networks (discriminators, AILO's advisor,
-    I2L's critic) linearly to 0 over the run, on the schedule of PPO's ``lr_anneal``: the reward
-    stops moving when the learner does."""
+    disc_lr: float = setting(1e-4, "Adam learning rate of the discriminator.", min=0.0)
+    disc_updates: int = setting(5, "Discriminator gradient steps per iteration.", min=1)
+    disc_batch: int = setting(128, "Rows of each class (real, fake) per discriminator minibatch, drawn with "
+                                   "replacement.", min=1)
+    disc_hidden: tuple = setting((128, 128, 128), "Hidden layers of the discriminator MLP (tanh).", min=1)
+    gp_coef: float = setting(10.0, "Weight of the R1 gradient penalty on the real samples (gp-coef / 2 E||grad||^2).",
+                             min=0.0)
+    reward_form: str = setting("gail", "Learner reward from the discriminator's logit: gail (softplus, > 0), airl "
+                                       "(the logit) or logd (log D, < 0); docs/reward-forms.md.", choices=REWARD_FORMS)
+    lr_anneal: bool = setting(True, "Decay the learning rates of the algorithm's own networks linearly to 0 over "
+                                    "the run, on PPO's lr-anneal schedule: the reward stops moving when the "
+                                    "learner does.")
 
-    def check(self) -> None:
-        if self.reward_form not in REWARD_FORMS:
-            raise AiloError(f"unknown reward-form {self.reward_form!r}: use one of {', '.join(REWARD_FORMS)}")
-        for name in ("disc_updates", "disc_batch"):
-            if getattr(self, name) < 1:
-                raise AiloError(f"{name.replace('_', '-')} must be at least 1, not {getattr(self, name)}")
+    def __post_init__(self) -> None:
+        check(self)
 
 
 def action_inputs(act_space: gym.Space) -> tuple[int, int | None]:
@@ -70,7 +62,6 @@ class Adversarial(Algorithm):
 
     def __init__(self, ctx: Context, params: DiscParams):
         super().__init__(ctx, params)
-        params.check()
         self.demos = ctx.demos
         self.norm = ctx.demos.state_normalizer()
         self.obs_dim = ctx.obs_space.shape[0]

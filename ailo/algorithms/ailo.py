@@ -26,6 +26,7 @@ import numpy as np
 import torch
 
 from ailo.algorithms.adversarial import Adversarial, DiscParams, disc_metrics
+from ailo.config import setting
 from ailo.errors import AiloError
 from ailo.nets import make_policy
 from ailo.tasks import set_state_from_obs
@@ -42,50 +43,30 @@ class AILOParams(DiscParams):
     """Hyperparameters of AILO. The ``disc_*``, ``gp_coef`` and ``reward_form`` fields (the shared
     reward-net family) apply to both f_omega and D'."""
 
-    advisor_lr: float = 1e-4
-    """Adam learning rate of the advisor (0 freezes it at its initialisation: an ablation)."""
-    advisor_updates: int = 5
-    """Full-batch Adam steps of the advisor per iteration (weights recomputed each step)."""
-    advisor_hidden: tuple = (64, 64)
-    advisor_log_std_min: float = -2.5
-    """Floor of the advisor's log-std, so its importance weights keep overlapping the learner's."""
-    advisor_entropy: float = 0.0
-    """Weight of the advisor's entropy on the expert states, added to Eq. 5's objective (0: Eq. 5 alone)."""
-    advisor_actions: int = 4
-    """Advisor actions sampled per expert state for f_omega's real set."""
-    advisor_reward: str = "red"
-    """red | constant: the advisor's reward in Eq. 5; ``constant`` (1 everywhere) is an ablation that
-    leaves only the importance-weighted imitation of the learner's own actions."""
-    advisor_advantage: str = "centered"
-    """centered | standardized | none: what multiplies ``grad log pi~`` in Eq. 5. ``centered``
-    subtracts the weighted mean reward (a baseline: the estimator's expectation is unchanged, its
-    variance lower), ``standardized`` also divides by the weighted std (scale-free), ``none`` uses
-    the reward itself (then every term pulls the advisor toward a learner action: a reward-weighted
-    imitation of the learner)."""
-    advisor_update: str = "awr"
-    """awr | pg: how Eq. 4 is optimized from the learner's rollout. ``pg`` is Eq. 5's importance-
-    sampled score-function gradient (:func:`advisor_surrogate`). ``awr`` maximizes Eq. 4 with a KL
-    penalty toward the learner, ``E[r_RED] - beta KL(pi~ || pi)``, whose maximizer is
-    ``pi~ ∝ pi exp(A / beta)``: a regression of the advisor onto the learner's actions weighted by
-    ``rho_e/rho_pi * exp(A / beta)`` (advantage-weighted regression, Peng et al. 2019;
-    :func:`advisor_awr_loss`). It needs no ``pi~/pi`` ratio and cannot leave the learner's support,
-    where ``pg``'s weights lose their overlap and the advisor drifts (docs/algorithms/ailo.md)."""
-    advisor_temperature: float = 1.0
-    """beta of ``awr``, in units of the weighted std of r_RED over the rollout."""
-    is_weights: str = "self-normalized"
-    """self-normalized | clipped | plain (docs/algorithms/ailo.md)."""
-    is_clip: float = 10.0
-    """Truncation of raw importance weights: at median * is_clip when self-normalized; at is_clip
-    (absolute) when clipped."""
-
-    def check(self) -> None:
-        super().check()
-        for name, value, allowed in (("is-weights", self.is_weights, IS_MODES),
-                                     ("advisor-advantage", self.advisor_advantage, ADVANTAGES),
-                                     ("advisor-update", self.advisor_update, ADVISOR_UPDATES),
-                                     ("advisor-reward", self.advisor_reward, ADVISOR_REWARDS)):
-            if value not in allowed:
-                raise AiloError(f"unknown {name} {value!r}: use one of {', '.join(allowed)}")
+    advisor_lr: float = setting(1e-3, "Adam learning rate of the advisor (0 freezes it at its initialisation: an "
+                                      "ablation).", min=0.0)
+    advisor_updates: int = setting(5, "Full-batch Adam steps of the advisor per iteration.", min=1)
+    advisor_hidden: tuple = setting((64, 64), "Hidden layers of the advisor (tanh).", min=1)
+    advisor_log_std_min: float = setting(-2.5, "Floor of the advisor's log-std.", max=2.0)
+    advisor_entropy: float = setting(0.0, "Weight of the advisor's entropy on the expert states, added to its "
+                                          "objective (0: Eq. 4 alone).", min=0.0)
+    advisor_actions: int = setting(4, "Advisor actions sampled per expert state for f_omega's real set.", min=1)
+    advisor_reward: str = setting("red", "red | constant: the advisor's reward; constant (1 everywhere) is an "
+                                         "ablation that leaves only the imitation of the learner's own actions.",
+                                  choices=ADVISOR_REWARDS)
+    advisor_update: str = setting("awr", "awr | pg: awr maximizes Eq. 4 with a KL penalty toward the learner, "
+                                         "E[r_RED] - beta KL(pi~ || pi), by advantage-weighted regression onto the "
+                                         "learner's actions; pg is Eq. 5's importance-sampled policy gradient.",
+                                  choices=ADVISOR_UPDATES)
+    advisor_temperature: float = setting(1.0, "beta of awr, in units of the weighted std of r_RED over the rollout.",
+                                         min=0.0, min_exclusive=True)
+    advisor_advantage: str = setting("centered", "pg only: what multiplies grad log pi~: centered (r_RED minus its "
+                                                 "weighted mean), standardized (also divided by its std) or none.",
+                                     choices=ADVANTAGES)
+    is_weights: str = setting("self-normalized", "Importance weights: self-normalized, clipped or plain.",
+                              choices=IS_MODES)
+    is_clip: float = setting(10.0, "Truncation of the weights: at median x is-clip when self-normalized, at is-clip "
+                                   "when clipped.", min=1.0)
 
 
 def importance_weights(log_w: torch.Tensor, mode: str, clip: float) -> tuple[torch.Tensor, float]:

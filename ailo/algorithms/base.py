@@ -15,13 +15,14 @@ An algorithm subclasses :class:`Algorithm`, declares its hyperparameters as a da
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
 import torch
 
+from ailo.config import build
 from ailo.demos import Demos
 from ailo.errors import AiloError
 from ailo.ppo import MaxEntPPO, linear_decay
@@ -144,47 +145,6 @@ class Algorithm:
                 setattr(self, name, state[name])
 
 
-def build_params(cls: type, overrides: dict | None) -> Any:
-    """Fill ``cls`` (a dataclass) from ``overrides``; keys may use dashes. Values are type-coerced."""
-    overrides = dict(overrides or {})
-    known = {f.name: f for f in fields(cls)}
-    kwargs = {}
-    for key, value in overrides.items():
-        name = key.replace("-", "_")
-        if name not in known:
-            raise AiloError(f"unknown parameter {key!r} for this algorithm: use one of "
-                            f"{', '.join(n.replace('_', '-') for n in known) or '(none)'}")
-        default = getattr(cls(), name)
-        kwargs[name] = _coerce(key, value, default, str(known[name].type))
-    return cls(**kwargs)
-
-
-def _coerce(key: str, value, default, annotation: str = ""):
-    if default is None:  # an optional field: the annotation says what it holds
-        if isinstance(value, str) and value.lower() in ("none", "null", ""):
-            return None
-        default = next((t() for name, t in (("float", float), ("int", int), ("bool", bool)) if name in annotation),
-                       None)
-        if default is None:
-            return value
-    try:
-        if isinstance(default, bool):
-            if isinstance(value, str):
-                if value.lower() in ("1", "true", "yes", "on"):
-                    return True
-                if value.lower() in ("0", "false", "no", "off"):
-                    return False
-                raise ValueError
-            return bool(value)
-        if isinstance(default, int):
-            return int(value)
-        if isinstance(default, float):
-            return float(value)
-        if isinstance(default, tuple):
-            if isinstance(value, str):
-                return tuple(int(v) for v in value.replace(",", " ").split())
-            return tuple(value)
-        return type(default)(value) if default is not None else value
-    except (TypeError, ValueError):
-        raise AiloError(f"parameter {key!r}: {value!r} is not a valid {type(default).__name__}: "
-                        f"write e.g. {key}={default}") from None
+def build_params(cls: type, overrides: dict | None, what: str = "this algorithm") -> Any:
+    """``cls`` (a config dataclass) filled from ``overrides`` and checked (:func:`ailo.config.build`)."""
+    return build(cls, overrides, what=what)

@@ -52,7 +52,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from ailo.algorithms.base import Algorithm, Context
-from ailo.errors import AiloError
+from ailo.config import check, setting
 from ailo.nets import RunningNorm, mlp
 from ailo.rollout import Batch
 
@@ -61,24 +61,21 @@ from ailo.rollout import Batch
 class BCOParams:
     """Hyperparameters of BCO(alpha)."""
 
-    inverse_hidden: tuple = (128, 128, 128)
-    """Hidden layers of the inverse dynamics model g(s, s') (tanh)."""
-    inverse_lr: float = 1e-3
-    """Adam learning rate of the inverse model."""
-    inverse_updates: int = 200
-    """Inverse-model gradient steps per round (Eq. B1)."""
-    inverse_batch: int = 256
-    """Transitions per inverse-model minibatch, drawn with replacement from the buffer."""
-    buffer_capacity: int = 200_000
-    """Most transitions the interaction buffer holds; the oldest are dropped first."""
-    bc_lr: float = 1e-3
-    """Adam learning rate of behavioural cloning on ppo.policy."""
-    bc_updates: int = 200
-    """Behavioural-cloning gradient steps per round (Eq. B2)."""
-    bc_batch: int = 256
-    """Expert transitions per BC minibatch, drawn with replacement from the demonstrations."""
-    log_std_min: float = -1.0
-    """Floor of the Gaussian policy's log-std after each BC step (keeps later rounds exploring)."""
+    inverse_hidden: tuple = setting((128, 128, 128), "Hidden layers of the inverse dynamics model g(s, s') (tanh).",
+                                    min=1)
+    inverse_lr: float = setting(1e-3, "Adam learning rate of the inverse model.", min=0.0)
+    inverse_updates: int = setting(200, "Inverse-model gradient steps per round (Eq. B1).", min=1)
+    inverse_batch: int = setting(256, "Transitions per inverse-model minibatch, drawn with replacement.", min=1)
+    buffer_capacity: int = setting(200_000, "Most transitions the interaction buffer holds; the oldest go first.",
+                                   min=1)
+    bc_lr: float = setting(1e-3, "Adam learning rate of behavioural cloning.", min=0.0)
+    bc_updates: int = setting(200, "Behavioural-cloning gradient steps per round (Eq. B2).", min=1)
+    bc_batch: int = setting(256, "Expert transitions per BC minibatch, drawn with replacement.", min=1)
+    log_std_min: float = setting(-1.0, "Floor of the Gaussian policy's log-std after each BC step (keeps later "
+                                       "rounds exploring).", max=2.0)
+
+    def __post_init__(self) -> None:
+        check(self)
 
 
 class InverseDynamics(nn.Module):
@@ -142,9 +139,6 @@ class BCO(Algorithm):
 
     def __init__(self, ctx: Context, params: BCOParams):
         super().__init__(ctx, params)
-        for name in ("inverse_updates", "inverse_batch", "buffer_capacity", "bc_updates", "bc_batch"):
-            if getattr(params, name) < 1:
-                raise AiloError(f"{name.replace('_', '-')} must be at least 1, not {getattr(params, name)}")
         demos = ctx.demos
         self.norm = demos.state_normalizer()
         obs_dim = ctx.obs_space.shape[0]

@@ -48,7 +48,7 @@ import numpy as np
 import torch
 
 from ailo.algorithms.adversarial import Adversarial, DiscParams, disc_metrics
-from ailo.errors import AiloError
+from ailo.config import setting
 from ailo.rollout import Batch
 
 KEYS = ("obs", "act", "next_obs")
@@ -58,22 +58,18 @@ KEYS = ("obs", "act", "next_obs")
 class I2LParams(DiscParams):
     """Hyperparameters of I2L: the shared discriminator family, the critic and the priority buffer."""
 
-    critic_lr: float = 1e-4
-    """Adam learning rate of the Wasserstein critic W(s)."""
-    critic_updates: int = 5
-    """Critic gradient steps per iteration (I2)."""
-    critic_batch: int = 128
-    """States of each side (expert, buffer) per critic minibatch, drawn with replacement."""
-    critic_hidden: tuple = (128, 128, 128)
-    """Hidden layers of the critic MLP (tanh)."""
-    critic_gp: float = 10.0
-    """Weight of the critic's WGAN-GP gradient penalty (I2)."""
-    critic_nonneg: float = 2.0
-    """Weight of the penalty on negative critic values (I2), which anchors W's free constant."""
-    buffer_trajectories: int = 5
-    """k: the priority buffer keeps the k best-scored learner trajectories."""
-    buffer_capacity: int = 10_000
-    """Most transitions the buffer holds: lower-ranked trajectories are left out past it."""
+    critic_lr: float = setting(1e-4, "Adam learning rate of the Wasserstein critic W(s).", min=0.0)
+    critic_updates: int = setting(5, "Critic gradient steps per iteration (I2).", min=1)
+    critic_batch: int = setting(128, "States of each side (expert, buffer) per critic minibatch, drawn with "
+                                     "replacement.", min=1)
+    critic_hidden: tuple = setting((128, 128, 128), "Hidden layers of the critic MLP (tanh).", min=1)
+    critic_gp: float = setting(10.0, "Weight of the critic's WGAN-GP gradient penalty (I2).", min=0.0)
+    critic_nonneg: float = setting(2.0, "Weight of the penalty on negative critic values (I2), which anchors W's "
+                                        "free constant.", min=0.0)
+    buffer_trajectories: int = setting(5, "k: the priority buffer keeps the k best-scored learner trajectories.",
+                                       min=1)
+    buffer_capacity: int = setting(10_000, "Most transitions the buffer holds: lower-ranked trajectories are left "
+                                           "out past it.", min=1)
 
 
 def split_trajectories(batch: Batch, carry: list[dict | None] | None = None) -> tuple[list[dict], list[dict | None]]:
@@ -181,9 +177,6 @@ class I2L(Adversarial):
 
     def build(self) -> None:
         p = self.p
-        for name in ("critic_updates", "critic_batch", "buffer_trajectories", "buffer_capacity"):
-            if getattr(p, name) < 1:
-                raise AiloError(f"{name.replace('_', '-')} must be at least 1, not {getattr(p, name)}")
         self.critic = self.discriminator(hidden=p.critic_hidden)
         self.critic_opt = self.adam(self.critic, p.critic_lr)
         self.d = self.discriminator(use_action=True)

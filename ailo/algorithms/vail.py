@@ -41,7 +41,7 @@ import torch
 from torch import nn
 
 from ailo.algorithms.adversarial import Adversarial, DiscParams, disc_metrics
-from ailo.errors import AiloError
+from ailo.config import setting
 from ailo.nets import RunningNorm
 from ailo.rewards import Discriminator
 from ailo.rollout import Batch
@@ -53,14 +53,10 @@ LOG_STD_MIN, LOG_STD_MAX = -10.0, 2.0
 class VAILParams(DiscParams):
     """Hyperparameters of VAIL: the shared discriminator family plus the bottleneck."""
 
-    latent_dim: int = 8
-    """Size of the bottleneck latent z."""
-    info_constraint: float = 0.5
-    """I_c: the bound on E[KL(q(z|s) || N(0, I))] in nats."""
-    beta_init: float = 0.0
-    """Initial Lagrange multiplier of the information constraint."""
-    beta_lr: float = 1e-5
-    """Dual step size on beta (V2), applied after every discriminator step."""
+    latent_dim: int = setting(8, "Size of the bottleneck latent z.", min=1)
+    info_constraint: float = setting(0.5, "I_c: the bound on E[KL(q(z|s) || N(0, I))] in nats.", min=0.0)
+    beta_init: float = setting(0.0, "Initial Lagrange multiplier of the information constraint.", min=0.0)
+    beta_lr: float = setting(1e-5, "Dual step size on beta (V2), applied after every discriminator step.", min=0.0)
 
 
 def gaussian_kl(mu: torch.Tensor, log_std: torch.Tensor) -> torch.Tensor:
@@ -114,10 +110,6 @@ class VAIL(Adversarial):
 
     def build(self) -> None:
         p = self.p
-        if p.latent_dim < 1:
-            raise AiloError(f"latent-dim must be at least 1, not {p.latent_dim}")
-        if p.info_constraint < 0 or p.beta_init < 0 or p.beta_lr < 0:
-            raise AiloError("info-constraint, beta-init and beta-lr must be non-negative")
         self.d = VariationalDiscriminator(self.obs_dim, self.norm, p.latent_dim, p.disc_hidden)
         self.d_opt = self.adam(self.d, p.disc_lr)
         self.beta = float(p.beta_init)

@@ -13,10 +13,12 @@ leaves a half-written artifact behind.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shutil
 import tempfile
+import uuid
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Iterator
@@ -24,7 +26,7 @@ from typing import Any, Iterator
 import numpy as np
 import torch
 from safetensors import SafetensorError
-from safetensors.torch import load_file, save_file
+from safetensors.torch import load, save
 
 from ailo.errors import AiloError
 
@@ -138,23 +140,35 @@ def _join(obj: Any, tensors: dict[str, torch.Tensor]) -> Any:
     return obj
 
 
-def save_state(folder: str | Path, name: str, state: dict, kind: str) -> None:
-    """Write ``state`` as ``folder/name.safetensors`` + ``folder/name.json`` (each atomically)."""
+def save_state(folder: str | Path, name: str, state: dict, kind: str, versioned: bool = False) -> None:
+    """Write ``state`` as a tensor file and ``folder/name.json``, which names the tensor file and its
+    SHA-256 and is written last (its atomic rename commits the pair).
+
+    ``versioned`` (checkpoints, rewritten in place): each save writes a new ``name.<id>.safetensors``
+    and removes the older ones only after the JSON that points at the new one is in place, so a
+    process killed at any moment leaves either the old pair or the new one, never a mix.
+    """
     folder = Path(folder)
     tensors: dict[str, torch.Tensor] = {}
     skeleton = _split(state, "s", tensors)
-    with atomic_write(folder / f"{name}.safetensors") as tmp:
-        save_file(tensors, str(tmp))
-    write_json(folder / f"{name}.json", {"format": FORMAT_VERSION, "kind": kind, "state": skeleton})
+    blob = save(tensors)
+    fname = f"{name}.{uuid.uuid4().hex[:12]}.safetensors" if versioned else f"{name}.safetensors"
+    with atomic_write(folder / fname) as tmp:
+        tmp.write_bytes(blob)
+    write_json(folder / f"{name}.json", {"format": FORMAT_VERSION, "kind": kind, "tensors": fname,
+                                         "sha256": hashlib.sha256(blob).hexdigest(), "state": skeleton})
+    if versioned:
+        for old in folder.glob(f"{name}.*.safetensors"):
+            if old.name != fname:
+                old.unlink(missing_ok=True)
 
 
 def load_state(folder: str | Path, name: str, kind: str) -> dict:
     """Inverse of :func:`save_state`; raises :class:`AiloError` naming the problem and the fix."""
     folder = Path(folder)
-    meta_path, tensor_path = folder / f"{name}.json", folder / f"{name}.safetensors"
-    for p in (meta_path, tensor_path):
-        if not p.is_file():
-            raise AiloError(f"{p} is missing: point to a folder written by ailo ({kind})")
+    meta_path = folder / f"{name}.json"
+    if not meta_path.is_file():
+        raise AiloError(f"{meta_path} is missing: point to a folder written by ailo ({kind})")
     try:
         meta = json.loads(meta_path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError):
@@ -165,12 +179,22 @@ def load_state(folder: str | Path, name: str, kind: str) -> dict:
     if meta.get("format") != FORMAT_VERSION:
         raise AiloError(f"{folder} has format {meta.get('format')}, this ailo reads {FORMAT_VERSION}: "
                         f"re-create it with this version")
+    fname = meta.get("tensors", f"{name}.safetensors")
+    if not isinstance(fname, str) or "/" in fname or not fname.startswith(name):
+        raise AiloError(f"{meta_path} names no valid tensor file: the {kind} is corrupt, re-create it")
+    tensor_path = folder / fname
+    if not tensor_path.is_file():
+        raise AiloError(f"{tensor_path} is missing: the {kind} is incomplete, re-create it")
+    blob = tensor_path.read_bytes()
+    if "sha256" in meta and hashlib.sha256(blob).hexdigest() != meta["sha256"]:
+        raise AiloError(f"{tensor_path} does not match the checksum in {meta_path.name}: the {kind} is torn or "
+                        f"corrupt, re-create it")
     try:
-        tensors = load_file(str(tensor_path))
+        tensors = load(blob)
     except (SafetensorError, OSError, ValueError) as e:
         raise AiloError(f"{tensor_path} cannot be read ({str(e).splitlines()[0][:80]}): the {kind} is corrupt, "
                         f"re-create it") from None
     try:
         return _join(meta["state"], tensors)
-    except KeyError as e:
-        raise AiloError(f"{folder}: tensor {e} missing from the {kind}: it is corrupt, re-create it") from None
+    except (KeyError, TypeError) as e:
+        raise AiloError(f"{folder}: {kind} entry {e} missing or malformed: it is corrupt, re-create it") from None

@@ -95,6 +95,16 @@ class Demos:
         norm.floor_std(min_std)
         return norm
 
+    def digest(self) -> str:
+        """SHA-256 of the transitions and the normalizer: what a run trained on them depends on."""
+        import hashlib
+
+        h = hashlib.sha256()
+        for a in (self.observations, self.next_observations):
+            h.update(np.ascontiguousarray(a, dtype=np.float32).tobytes())
+        h.update(repr((self.task, float(self.expert_return_mean))).encode())
+        return h.hexdigest()
+
     def check_task(self, task: str, obs_dim: int | None = None) -> None:
         """Fail unless these demonstrations belong to ``task`` (and have its observation width)."""
         if self.task != task:

@@ -103,6 +103,20 @@ class RED:
         """``r_RED(s, s')`` in (0, 1]."""
         return np.exp(-self.lam * self.errors(s, s_next))
 
+    def digest(self) -> str:
+        """SHA-256 of the networks, lambda and normalizer: what a run scored with it depends on."""
+        import hashlib
+
+        h = hashlib.sha256()
+        for module in (self.target, self.predictor):
+            for k, v in sorted(module.state_dict().items()):
+                h.update(k.encode())
+                h.update(v.detach().contiguous().numpy().tobytes())
+        h.update(np.asarray([self.lam], np.float64).tobytes())
+        h.update(self.norm.mean.tobytes())
+        h.update(self.norm.var.tobytes())
+        return h.hexdigest()
+
     def fit(self, s: np.ndarray, s_next: np.ndarray) -> list[float]:
         """Train the predictor on expert pairs; returns the loss curve (every 100 steps)."""
         x = self.inputs(s, s_next)

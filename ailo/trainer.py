@@ -22,7 +22,7 @@ import torch
 from ailo.algorithms import Context, build_params, get_algorithm
 from ailo.algorithms.base import INPUTS
 from ailo.checkpoint import atomic_write, load_state, save_state
-from ailo.config import check_field, setting
+from ailo.config import check_field, setting, to_dict
 from ailo.demos import Demos
 from ailo.errors import AiloError
 from ailo.evaluation import Evaluator
@@ -76,7 +76,13 @@ class TrainConfig:
 
 
 def _nanmean(xs) -> float:
-    return float(np.mean(xs)) if len(xs) else float("nan")
+    """Mean of the non-NaN values (NaN if there are none)."""
+    xs = [x for x in xs if not math.isnan(x)]
+    return float(np.mean(xs)) if xs else float("nan")
+
+
+def _show(v) -> str:
+    return ",".join(map(str, v)) if isinstance(v, (list, tuple)) else repr(v) if isinstance(v, str) else str(v)
 
 
 class Trainer:
@@ -98,7 +104,7 @@ class Trainer:
         self.vec = make_vec_env(self.spec, self.mismatch, cfg.ppo.n_envs, cfg.seed, cfg.ppo.env_workers)
         if demos is not None:
             demos.check_task(self.spec.name, self.vec.observation_space.shape[0])
-        self.demos = demos
+        self.demos, self.red = demos, red
         self.vec.reset()
         self.ppo = MaxEntPPO(self.vec.observation_space, self.vec.action_space, cfg.ppo, cfg.iterations)
         ctx = Context(self.ppo, self.vec.observation_space, self.vec.action_space, self.rng, self.torch_gen, demos, red,
@@ -225,9 +231,21 @@ class Trainer:
         with atomic_write(path) as tmp:
             tmp.write_text(buf.getvalue())
 
+    def fingerprint(self) -> dict:
+        """Everything that shapes the run's numbers, compared on resume: the task, l-MDP, algorithm,
+        seed, PPO settings (but the env-process count), the algorithm's resolved settings and the
+        content of the demonstrations and of RED."""
+        ppo = to_dict(replace(self.cfg.ppo, env_workers=1))
+        return {"task": self.spec.name, "mismatch": str(self.mismatch), "algo": self.cfg.algo, "seed": self.cfg.seed,
+                **{f"ppo.{k.replace('_', '-')}": v for k, v in ppo.items()},
+                **{k.replace("_", "-"): v for k, v in to_dict(self.params).items()},
+                "demos": self.demos.digest() if self.demos is not None else None,
+                "red": self.red.digest() if self.red is not None else None}
+
     def state_dict(self) -> dict:
         return {
             "config": self.cfg.to_dict(),
+            "fingerprint": self.fingerprint(),
             "ppo": self.ppo.state_dict(),
             "algo": self.algo.state_dict(),
             "vec": self.vec.state_dict(),
@@ -241,32 +259,43 @@ class Trainer:
         }
 
     def load_state_dict(self, state: dict) -> None:
-        saved = TrainConfig.from_dict(state["config"])
-        for key in ("task", "mismatch", "algo", "seed"):
-            if getattr(saved, key) != getattr(self.cfg, key):
-                raise AiloError(f"checkpoint was written by a run with {key}={getattr(saved, key)!r}, not "
-                                f"{getattr(self.cfg, key)!r}: pass the same options or a fresh --out folder")
-        if replace(saved.ppo, env_workers=1) != replace(self.cfg.ppo, env_workers=1):
-            raise AiloError("checkpoint was written with different PPO settings: pass the same options or a "
-                            "fresh --out folder")
+        try:
+            saved = state["fingerprint"]
+            done = int(state["counters"]["iteration"])
+        except (KeyError, TypeError, ValueError):
+            raise AiloError("checkpoint lacks its fingerprint or counters (written by another version, or corrupt): "
+                            "use a fresh --out folder") from None
+        now = self.fingerprint()
+        for key in now:
+            if saved.get(key) != now[key]:
+                what = {"demos": "other demonstrations (--demos)", "red": "another RED (--red)"}.get(key)
+                if what:
+                    raise AiloError(f"checkpoint was written with {what}: pass the files it was trained on, or a "
+                                    f"fresh --out folder")
+                raise AiloError(f"checkpoint was written with {key}={_show(saved.get(key))}, this run asks "
+                                f"{key}={_show(now[key])}: pass the same options, or a fresh --out folder")
+        if done > self.cfg.iterations:
+            done_steps = done * self.cfg.ppo.batch_size
+            raise AiloError(f"checkpoint has run {done_steps:,} env steps, more than --steps {self.cfg.steps:,}: "
+                            f"--steps may only grow (pass --steps {done_steps} or more)")
         try:
             self.ppo.load_state_dict(state["ppo"])
             self.algo.load_state_dict(state["algo"])
             self.vec.load_state_dict(state["vec"])
-        except (KeyError, RuntimeError, ValueError) as e:
+            self.rng.bit_generator.state = state["rng"]
+            self.torch_gen.set_state(state["torch_gen"])
+            torch.set_rng_state(state["torch_global"])
+            c = state["counters"]
+            self.iteration, self.env_steps = int(c["iteration"]), int(c["env_steps"])
+            self.episodes, self.wall_time = int(c["episodes"]), float(c["wall_time"])
+            self.rows = [dict(r) for r in state["rows"]]
+            self.best = state.get("best")
+        except (KeyError, RuntimeError, ValueError, TypeError, IndexError) as e:
             raise AiloError(f"checkpoint does not fit this run ({str(e).splitlines()[0][:80]}): use a fresh "
                             f"--out folder") from None
-        self.rng.bit_generator.state = state["rng"]
-        self.torch_gen.set_state(state["torch_gen"])
-        torch.set_rng_state(state["torch_global"])
-        c = state["counters"]
-        self.iteration, self.env_steps = int(c["iteration"]), int(c["env_steps"])
-        self.episodes, self.wall_time = int(c["episodes"]), float(c["wall_time"])
-        self.rows = [dict(r) for r in state["rows"]]
-        self.best = state.get("best")
 
     def save_checkpoint(self, folder: Path) -> None:
-        save_state(folder, "trainer", self.state_dict(), kind="checkpoint")
+        save_state(folder, "trainer", self.state_dict(), kind="checkpoint", versioned=True)
 
     def resume(self, folder: Path) -> bool:
         """Load ``folder`` if it holds a checkpoint; returns whether it did."""

@@ -88,7 +88,7 @@ def test_corrupt_inputs_exit_2(tmp_path, pipeline):
     assert p.returncode == 2 and "policy" in p.stderr and "Traceback" not in p.stderr
     p = ailo("train", "--algo", "rl", "--task", "hopper", "--mismatch", "light", "--out", d / "expert", "--resume",
              "--steps", "512", *tiny, cwd=tmp_path, ok=False)
-    assert p.returncode == 2 and "checkpoint was written by a run with" in p.stderr
+    assert p.returncode == 2 and "checkpoint was written with mismatch=" in p.stderr
 
 
 def test_scoped_params_apply_to_their_algorithm_only():

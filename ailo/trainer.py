@@ -108,7 +108,8 @@ class Trainer:
         self.vec.reset()
         self.ppo = MaxEntPPO(self.vec.observation_space, self.vec.action_space, cfg.ppo, cfg.iterations)
         ctx = Context(self.ppo, self.vec.observation_space, self.vec.action_space, self.rng, self.torch_gen, demos, red,
-                      cfg.ppo.policy, make_env=lambda: make_env(self.spec, self.mismatch), task=self.spec)
+                      cfg.ppo.policy, make_env=lambda: make_env(self.spec, self.mismatch), task=self.spec,
+                      gamma=cfg.ppo.gamma)
         self.algo = algo_cls(ctx, params)
         self.params = params
         self.expert_mean = demos.expert_return_mean if demos is not None else None

@@ -377,3 +377,20 @@ def test_reward_forms_rise_with_the_logit_and_have_their_signs():
     assert (r["logd"] < 0).all()                           # log D: a cost for every step
     torch.testing.assert_close(r["airl"], logit)           # log D - log(1 - D): the sign of the logit
     torch.testing.assert_close(r["gail"] + r["logd"], logit)           # softplus(x) - softplus(-x) = x
+
+
+def test_absorbing_terminal_steps_are_worth_the_worst_reward_forever():
+    rng = np.random.default_rng(0)
+    s_e = rng.normal(size=(20, 3))
+    algo = GAIfO(toy_ctx(toy_demos(s_e, s_e), 3), GAIfOParams(reward_form="airl", absorbing=True))
+    obs = rng.normal(size=(6, 2, 3))
+    done = np.zeros((6, 2), dtype=bool)
+    done[2, 1] = True
+    batch = toy_batch(obs, rng.uniform(-1, 1, (6, 2, 2)), obs + 0.1, done)
+    batch.terminated[:] = done
+    plain = GAIfO(toy_ctx(toy_demos(s_e, s_e), 3), GAIfOParams(reward_form="airl")).reward(batch)
+    r = algo.reward(batch)
+    gamma = algo.ctx.gamma
+    np.testing.assert_allclose(r[~done], plain[~done], rtol=1e-6)
+    assert r[2, 1] == pytest.approx(plain[2, 1] + gamma / (1 - gamma) * plain.min(), rel=1e-6)
+

@@ -34,6 +34,10 @@ class DiscParams:
                              min=0.0)
     reward_form: str = setting("gail", "Learner reward from the discriminator's logit: gail (softplus, > 0), airl "
                                        "(the logit) or logd (log D, < 0); docs/reward-forms.md.", choices=REWARD_FORMS)
+    absorbing: bool = setting(False, "A terminal step is worth the value of an absorbing state that pays the "
+                                     "rollout's lowest reward forever (gamma / (1 - gamma) times it), so an "
+                                     "episode's end is never free nor paid (Kostrikov et al. 2019's absorbing state; "
+                                     "docs/reward-forms.md).")
     lr_anneal: bool = setting(True, "Decay the learning rates of the algorithm's own networks linearly to 0 over "
                                     "the run, on PPO's lr-anneal schedule: the reward stops moving when the "
                                     "learner does.")
@@ -91,9 +95,15 @@ class Adversarial(Algorithm):
         return train_classifier(net, opt, x_real, x_fake, p.disc_updates, p.disc_batch, p.gp_coef, self.ctx.rng, **kw)
 
     def reward_from(self, logit: np.ndarray, batch: Batch) -> np.ndarray:
-        """``reward_form(logit)`` in the batch's ``(T, N)`` layout."""
+        """``reward_form(logit)`` in the batch's ``(T, N)`` layout; with ``absorbing``, each terminal
+        step also gets ``gamma / (1 - gamma) * min(r)``: the discounted value of staying forever in
+        an absorbing state no expert visits, scored like the worst step of the rollout."""
         r = reward_from_logits(torch.as_tensor(logit), self.p.reward_form).numpy()
-        return r.reshape(batch.n_steps, batch.n_envs)
+        r = r.reshape(batch.n_steps, batch.n_envs).astype(np.float64)
+        if self.p.absorbing and batch.terminated.any():
+            gamma = self.ctx.gamma
+            r = r + batch.terminated * (gamma / (1.0 - gamma) * float(r.min()))
+        return r
 
 
 __all__ = ["Adversarial", "DiscParams", "action_inputs", "disc_metrics"]

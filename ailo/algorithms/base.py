@@ -48,6 +48,8 @@ class Context:
     """``make_env() -> gym.Env``: a fresh l-MDP env, for diagnostics that probe single steps."""
     task: Any = None
     """The :class:`ailo.tasks.TaskSpec` of the run."""
+    gamma: float = 0.99
+    """The learner's discount factor (``PPOConfig.gamma``)."""
 
 
 @dataclass

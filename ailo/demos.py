@@ -27,6 +27,7 @@ import numpy as np
 from ailo.checkpoint import atomic_write
 from ailo.errors import AiloError
 from ailo.nets import RunningNorm
+from ailo.outputs import check_input_file
 from ailo.tasks import TASKS, get_task, parse_mismatch
 
 SCHEMA_VERSION = 1
@@ -74,6 +75,9 @@ class Demos:
             raise AiloError(f"{where}: observations contain NaN or inf: re-collect with `ailo collect-expert`")
         if not np.isfinite(self.expert_return_mean) or not np.isfinite(self.expert_return_std):
             raise AiloError(f"{where}: expert_return_mean/std is not finite: re-collect with `ailo collect-expert`")
+        if self.expert_return_mean == 0:
+            raise AiloError(f"{where}: expert_return_mean is 0, so no return can be normalized by it: re-collect with "
+                            f"`ailo collect-expert`")
         o.flags.writeable = False
         n.flags.writeable = False
 
@@ -104,6 +108,17 @@ class Demos:
             h.update(np.ascontiguousarray(a, dtype=np.float32).tobytes())
         h.update(repr((self.task, float(self.expert_return_mean))).encode())
         return h.hexdigest()
+
+    def check_distinct(self, minimum: int) -> None:
+        """Fail unless there are at least ``minimum`` distinct transitions, and the states vary."""
+        pairs = np.concatenate([self.observations, self.next_observations], axis=1)
+        distinct = len(np.unique(pairs, axis=0))
+        where = self.source or "demonstrations"
+        if distinct < minimum:
+            raise AiloError(f"{where} hold {distinct} distinct transition{'s' if distinct != 1 else ''}; at least "
+                            f"{minimum} are needed: collect more with `ailo collect-expert --transitions N`")
+        if float(np.concatenate([self.observations, self.next_observations]).std(0).max()) == 0.0:
+            raise AiloError(f"{where}: every state is the same: collect demonstrations of a moving expert")
 
     def check_task(self, task: str, obs_dim: int | None = None) -> None:
         """Fail unless these demonstrations belong to ``task`` (and have its observation width)."""
@@ -153,10 +168,7 @@ def read_demos(path: str | Path) -> Demos:
     """Read and validate a demonstration file written by :func:`write_demos`."""
     path = Path(path)
     fix = "re-create it with `ailo collect-expert`"
-    if not path.exists():
-        raise AiloError(f"demonstration file {path} does not exist: pass the .h5 written by `ailo collect-expert`")
-    if path.is_dir():
-        raise AiloError(f"{path} is a folder, not a demonstration file: pass the .h5 written by `ailo collect-expert`")
+    check_input_file(path, "demonstration file", "pass the .h5 written by `ailo collect-expert`")
     try:
         f = h5py.File(path, "r")
     except OSError:
@@ -175,7 +187,7 @@ def read_demos(path: str | Path) -> Demos:
         if attrs["schema_version"] != SCHEMA_VERSION:
             raise AiloError(f"{path} has schema version {attrs['schema_version']}, this ailo reads "
                             f"{SCHEMA_VERSION}: {fix}")
-        if attrs["task"] not in TASKS:
+        if not isinstance(attrs["task"], str) or attrs["task"] not in TASKS:
             raise AiloError(f"{path} is for unknown task {attrs['task']!r}: use demonstrations of "
                             f"{', '.join(TASKS)}")
         ds_o, ds_n = f["observations"], f["next_observations"]
@@ -188,9 +200,17 @@ def read_demos(path: str | Path) -> Demos:
         mm = str(parse_mismatch(str(attrs["mismatch"]), attrs["task"]))
     except AiloError as e:
         raise AiloError(f"{path}: bad mismatch attribute ({e})") from None
-    return Demos(obs, nxt, attrs["task"], str(attrs["env_id"]), mm, float(attrs["expert_return_mean"]),
-                 float(attrs["expert_return_std"]), int(attrs["n_rollouts"]), int(attrs["seed"]), attrs=attrs,
-                 source=str(path))
+    typed = {}
+    for key, kind in (("expert_return_mean", float), ("expert_return_std", float), ("n_rollouts", int), ("seed", int)):
+        try:
+            typed[key] = kind(attrs[key])
+        except (TypeError, ValueError):
+            raise AiloError(f"{path}: attribute {key!r} is {attrs[key]!r}, not a number: {fix}") from None
+    if str(attrs["env_id"]) != (TASKS[attrs["task"]].env_id or attrs["task"]):
+        raise AiloError(f"{path}: env_id {attrs['env_id']!r} is not task {attrs['task']!r}'s "
+                        f"({TASKS[attrs['task']].env_id}): {fix}")
+    return Demos(obs, nxt, attrs["task"], str(attrs["env_id"]), mm, typed["expert_return_mean"],
+                 typed["expert_return_std"], typed["n_rollouts"], typed["seed"], attrs=attrs, source=str(path))
 
 
 def read_minari(path: str | Path, task: str, expert_return_mean: float | None = None,

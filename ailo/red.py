@@ -41,6 +41,8 @@ from ailo.nets import RunningNorm, mlp
 
 NOISE_LEVELS = (0.0, 0.2, 0.5, 1.0, 2.0)
 CALIBRATIONS = ("noise-curve", "heldout")
+#: Fewest distinct transitions RED is fit on (the grid world's expert makes 5).
+MIN_TRANSITIONS = 5
 
 
 @dataclass
@@ -84,6 +86,9 @@ class RED:
             p.requires_grad_(False)
         self.lam = 1.0
         self.calibration: dict = {}
+        self.task: str | None = None
+        """The task (and env id) of the demonstrations RED was fit on."""
+        self.env_id: str | None = None
 
     def inputs(self, s: np.ndarray, s_next: np.ndarray) -> torch.Tensor:
         x = np.concatenate([self.norm.normalize(np.asarray(s, np.float64)),
@@ -135,7 +140,8 @@ class RED:
         cfg = asdict(self.cfg)
         cfg["hidden"] = list(self.cfg.hidden)
         cfg["target_levels"], cfg["target_scores"] = list(self.cfg.target_levels), list(self.cfg.target_scores)
-        return {"obs_dim": self.obs_dim, "config": cfg, "lambda": self.lam, "norm": self.norm.state_dict(),
+        return {"obs_dim": self.obs_dim, "task": self.task, "env_id": self.env_id, "config": cfg, "lambda": self.lam,
+                "norm": self.norm.state_dict(),
                 "target": self.target.state_dict(), "predictor": self.predictor.state_dict(),
                 "calibration": self.calibration}
 
@@ -152,7 +158,17 @@ class RED:
         red.predictor.load_state_dict(state["predictor"])
         red.lam = float(state["lambda"])
         red.calibration = state.get("calibration", {})
+        red.task, red.env_id = state.get("task"), state.get("env_id")
         return red
+
+    def check_demos(self, demos: Demos, where: str = "RED") -> None:
+        """Fail unless this RED was fit on demonstrations of ``demos``' task and observation width."""
+        if self.task is not None and (self.task, self.env_id) != (demos.task, demos.env_id):
+            raise AiloError(f"{where} was fit on {self.task} ({self.env_id}) demonstrations, not {demos.task} "
+                            f"({demos.env_id}): pretrain RED on demonstrations of this task")
+        if self.obs_dim != demos.obs_dim:
+            raise AiloError(f"{where} reads observations of width {self.obs_dim}, the demonstrations have "
+                            f"{demos.obs_dim}: pretrain RED on these demonstrations")
 
 
 def _noisy_errors(red: RED, s: np.ndarray, s2: np.ndarray, levels, repeats: int, seed: int) -> list[np.ndarray]:
@@ -190,6 +206,7 @@ def fit_lambda(errors: list[np.ndarray], targets) -> float:
 def pretrain_red(demos: Demos, cfg: REDConfig | None = None) -> RED:
     """Pretrain RED on ``demos`` and calibrate lambda by the rule of the module docstring."""
     cfg = cfg or REDConfig()
+    demos.check_distinct(MIN_TRANSITIONS)
     s = demos.observations.astype(np.float64)
     s2 = demos.next_observations.astype(np.float64)
     n = len(s)
@@ -205,6 +222,7 @@ def pretrain_red(demos: Demos, cfg: REDConfig | None = None) -> RED:
         red_k.fit(s[train], s2[train])
         held_out[test] = red_k.errors(s[test], s2[test])
     red = RED(demos.obs_dim, cfg, norm, seed=cfg.seed)
+    red.task, red.env_id = demos.task, demos.env_id
     curve = red.fit(s, s2)
     median = float(np.median(held_out))
     if not math.isfinite(median) or median <= 0:
@@ -259,6 +277,6 @@ def load_red(folder: str | Path) -> RED:
     state = load_state(folder, "red", kind="red")
     try:
         return RED.from_state(state)
-    except (KeyError, RuntimeError, TypeError) as e:
+    except (KeyError, RuntimeError, TypeError, ValueError) as e:
         raise AiloError(f"{folder}: RED does not match this ailo ({str(e).splitlines()[0][:80]}): "
                         f"re-run `ailo pretrain-red`") from None

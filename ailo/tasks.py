@@ -15,7 +15,7 @@ Mismatch kinds for MuJoCo tasks (applied to the compiled ``MjModel`` after ``mak
   not part of the root (the joints of bodies attached to the world: Hopper's rootx/rootz/rooty,
   Ant's and Humanoid's free joint).
 
-Terms compose with ``+``; repeated kinds multiply (``heavy:2+heavy:1.5`` is ``heavy:3``). After the
+Terms compose with ``+``, each kind at most once, factors in [0.01, 100]. After the
 change :func:`mujoco.mj_setConst` recomputes the model's derived constants.
 
 The built-in ``grid`` task (paper Appendix A.3) accepts ``none`` and ``nodiag``.
@@ -73,6 +73,8 @@ TASKS: dict[str, TaskSpec] = {
                      factory=GridWorld, obs_qpos_skip=None),
 }
 
+#: The factors a mismatch term may take (beyond them the simulation is no longer physical).
+FACTOR_RANGE = (0.01, 100.0)
 #: Default factor of each mismatch kind; ``None`` for kinds that take no factor.
 MISMATCH_DEFAULTS: dict[str, float | None] = {"heavy": 2.0, "light": 0.5, "drag": 2.0, "nodiag": None}
 
@@ -124,15 +126,23 @@ def parse_mismatch(text: str, task: TaskSpec | str | None = None) -> Mismatch:
     """
     if isinstance(task, str):
         task = get_task(task)
-    raw = (text or "").strip().lower()
+    if not isinstance(text, str):
+        raise AiloError(f"mismatch {text!r} is not a string: {_MISMATCH_HELP}")
+    raw = text.strip().lower()
     if raw in ("", "none"):
         return Mismatch()
     terms = []
     for part in raw.split("+"):
         part = part.strip()
         kind, sep, value = part.partition(":")
+        kind = kind.strip()
+        if kind == "none":
+            raise AiloError(f"'none' cannot be composed with other terms (in {text!r}): write the other terms alone")
         if kind not in MISMATCH_DEFAULTS:
             raise AiloError(f"unknown mismatch {kind!r} in {text!r}: {_MISMATCH_HELP}")
+        if any(k == kind for k, _ in terms):
+            raise AiloError(f"mismatch {kind!r} appears twice in {text!r}: give it once, with the product of the "
+                            f"factors (e.g. {kind}:4)")
         default = MISMATCH_DEFAULTS[kind]
         if default is None:
             if sep:
@@ -147,6 +157,9 @@ def parse_mismatch(text: str, task: TaskSpec | str | None = None) -> Mismatch:
                 raise AiloError(f"mismatch factor {value!r} in {text!r} is not a number: write e.g. {kind}:2") from None
             if not math.isfinite(factor) or factor <= 0:
                 raise AiloError(f"mismatch factor in {part!r} must be a positive finite number: write e.g. {kind}:2")
+            if not FACTOR_RANGE[0] <= factor <= FACTOR_RANGE[1]:
+                raise AiloError(f"mismatch factor in {part!r} is outside [{FACTOR_RANGE[0]:g}, {FACTOR_RANGE[1]:g}], "
+                                f"where the simulation stays physical: write e.g. {kind}:2")
         terms.append((kind, factor))
     mm = Mismatch(tuple(terms))
     if task is not None:

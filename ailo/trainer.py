@@ -155,6 +155,11 @@ class Trainer:
         reward = self.algo.reward(batch)
         metrics.update(self.algo.update_policy(batch, reward))
         metrics.update(self.algo.after_policy(batch))
+        bad = self._not_finite(batch, reward, metrics)
+        if bad:
+            raise AiloError(f"training diverged at iteration {self.iteration + 1} ({self.env_steps:,} env steps done): "
+                            f"{bad} is not finite; the last checkpoint before it is kept: lower the learning rates "
+                            f"(--lr, --param disc-lr=...) and start a fresh --out")
         self.iteration += 1
         self.env_steps += batch.n_steps * batch.n_envs
         self.episodes += len(batch.episodes)
@@ -182,6 +187,27 @@ class Trainer:
         row["wall_time"] = self.wall_time
         self.rows.append(row)
         return row
+
+    def _not_finite(self, batch, reward: np.ndarray, metrics: dict) -> str | None:
+        """What of this iteration is NaN or infinite: observations, the reward, a loss or a parameter."""
+        for name in ("obs", "next_obs"):
+            if not np.isfinite(getattr(batch, name)).all():
+                return f"an observation ({name})"
+        if not np.isfinite(reward).all():
+            return "the reward"
+        for key in ("policy_loss", "value_loss"):
+            v = metrics.get(key)
+            if isinstance(v, float) and not math.isfinite(v):
+                return key
+        nets = [("policy", self.ppo.policy), ("critic", self.ppo.value)]
+        nets += [(name, getattr(self.algo, name)) for name in self.algo.state
+                 if isinstance(getattr(self.algo, name), torch.nn.Module)]
+        for name, net in nets:
+            if not all(torch.isfinite(p).all() for p in net.parameters()):
+                return f"a parameter of the {name}"
+        if not math.isfinite(self.ppo.alpha):
+            return "alpha"
+        return None
 
     def run(self, out: str | Path | None = None, progress: Callable[[dict], None] | None = None) -> dict:
         """Train to ``cfg.steps``; with ``out``, write curve.csv and checkpoints there as it goes."""

@@ -1,6 +1,9 @@
-"""``ailo``: the typer app. Parses and validates options, calls one stage; no algorithm code here.
+"""``ailo``: the typer app. Parses options and calls one stage; no algorithm code here.
 
-Every :class:`ailo.errors.AiloError` (and a bad option) ends as one line on stderr and exit code 2.
+Defaults, bounds and help of every training and RED setting come from their config classes
+(:mod:`ailo.config`), so the command line, the stages, ``params.yaml`` and the benchmark share one
+definition. Every :class:`ailo.errors.AiloError` (and a bad option) ends as one line on stderr and
+exit code 2.
 """
 
 from __future__ import annotations
@@ -16,12 +19,18 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import typer  # noqa: E402
 
+from ailo.config import help_of  # noqa: E402
+from ailo.ppo import PPOConfig  # noqa: E402
+from ailo.red import REDConfig  # noqa: E402
+from ailo.trainer import TrainConfig  # noqa: E402
+
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Imitation learning from observations under transition-model disparity.")
 
-PPO_HELP = "Extra MaxEnt PPO setting KEY=VALUE (e.g. normalize-reward=false, lr-anneal=true); repeatable."
-PARAM_HELP = ("Algorithm hyperparameter KEY=VALUE (see docs/algorithms), or ALGO.KEY=VALUE to apply it to "
-              "ALGO only; repeatable.")
+PPO_HELP = "Any MaxEnt PPO setting as KEY=VALUE (e.g. normalize-reward=false); repeatable; docs/ppo.md lists them."
+PARAM_HELP = ("An algorithm setting as KEY=VALUE, or ALGO.KEY=VALUE to apply it to ALGO only; repeatable; "
+              "docs/algorithms/ lists them.")
+FORCE_HELP = "Write into an --out that ailo did not write, or replace another run there (only ailo's own files)."
 
 
 def fail(msg: str) -> None:
@@ -39,7 +48,7 @@ def user_errors(fn):
         try:
             return fn(*args, **kwargs)
         except AiloError as e:
-            fail(str(e))
+            fail(str(e).splitlines()[0] if str(e) else type(e).__name__)
         except KeyboardInterrupt:
             typer.echo("interrupted: the last checkpoint is kept; rerun with --resume to continue", err=True)
             raise typer.Exit(130)
@@ -51,16 +60,20 @@ def parse_pairs(pairs: Optional[List[str]], what: str) -> dict:
     out = {}
     for item in pairs or []:
         key, sep, value = item.partition("=")
-        if not sep or not key:
-            fail(f"{what} {item!r} is not KEY=VALUE: write e.g. --{what} lr=3e-4")
+        if not sep or not key.strip():
+            fail(f"--{what} {item!r} is not KEY=VALUE: write e.g. --{what} lr=3e-4")
+        if key.strip() in out:
+            fail(f"--{what} {key.strip()!r} is given twice: give it once")
         out[key.strip()] = value.strip()
     return out
 
 
 def _torch_threads(threads: int) -> None:
+    if threads < 1:
+        fail(f"--threads is {threads}: it must be at least 1")
     import torch
 
-    torch.set_num_threads(max(1, threads))
+    torch.set_num_threads(threads)
 
 
 def _print_json(obj) -> None:
@@ -69,14 +82,30 @@ def _print_json(obj) -> None:
 
 def _ppo_overrides(ppo: Optional[List[str]], **explicit) -> dict:
     d = parse_pairs(ppo, "ppo")
-    d.update({k: v for k, v in explicit.items() if v is not None})
+    for k, v in explicit.items():
+        if v is not None:
+            if k.replace("_", "-") in d or k in d:
+                fail(f"--{k.replace('_', '-')} is given twice (also as --ppo): give it once")
+            d[k] = v
     return d
+
+
+def _ppo(name: str):
+    return typer.Option(None, help=help_of(PPOConfig, name), show_default=False)
+
+
+def _run(name: str):
+    return typer.Option(None, help=help_of(TrainConfig, name), show_default=False)
+
+
+def _red(name: str):
+    return typer.Option(None, help=help_of(REDConfig, name), show_default=False)
 
 
 @app.command()
 @user_errors
-def describe(task: str = typer.Option(..., help="hopper, halfcheetah, walker, ant, humanoid or grid"),
-             mismatch: str = typer.Option("none", help="none, heavy[:k], light[:k], drag[:k], a+b")):
+def describe(task: str = typer.Option(..., help="hopper, halfcheetah, walker, ant, humanoid or grid."),
+             mismatch: str = typer.Option("none", help="none, heavy[:k], light[:k], drag[:k], or a '+' composition.")):
     """Print, as JSON, the physical parameters a mismatch touches in the e-MDP and the l-MDP."""
     from ailo.tasks import describe as describe_fn
 
@@ -86,71 +115,78 @@ def describe(task: str = typer.Option(..., help="hopper, halfcheetah, walker, an
 @app.command("train-expert")
 @user_errors
 def train_expert(task: str = typer.Option(..., help="Task to train the expert on."),
-                 out: Path = typer.Option(..., help="Output folder (policy, metrics, curve, checkpoint)."),
-                 steps: int = typer.Option(1_000_000, min=1, help="Env steps."),
-                 seed: int = typer.Option(0),
-                 mismatch: str = typer.Option("none", help="MDP the expert acts in (default: the e-MDP)."),
-                 n_envs: Optional[int] = typer.Option(None, min=1), n_steps: Optional[int] = typer.Option(None, min=1),
-                 minibatch: Optional[int] = typer.Option(None, min=1), epochs: Optional[int] = typer.Option(None, min=1),
-                 lr: Optional[float] = typer.Option(None, min=0.0),
+                 out: Path = typer.Option(..., help="Output folder (policy, best_policy, metrics, curve, checkpoint)."),
+                 steps: Optional[int] = _run("steps"), seed: Optional[int] = _run("seed"),
+                 mismatch: str = typer.Option("none", help="MDP the expert acts in (the e-MDP)."),
+                 n_envs: Optional[int] = _ppo("n_envs"), n_steps: Optional[int] = _ppo("n_steps"),
+                 minibatch: Optional[int] = _ppo("minibatch"), epochs: Optional[int] = _ppo("epochs"),
+                 lr: Optional[float] = _ppo("lr"),
                  ppo: Optional[List[str]] = typer.Option(None, help=PPO_HELP),
-                 eval_every: int = typer.Option(25, min=0, help="Evaluate every N iterations."),
-                 eval_episodes: int = typer.Option(10, min=1),
-                 resume: bool = typer.Option(False, help="Continue from OUT/checkpoint if present."),
+                 eval_every: Optional[int] = _run("eval_every"),
+                 eval_episodes: int = typer.Option(10, help="Episodes of every evaluation (best_policy is selected "
+                                                            "by them)."),
+                 resume: bool = typer.Option(False, help="Continue from OUT/checkpoint (same settings)."),
+                 force: bool = typer.Option(False, help=FORCE_HELP),
                  threads: int = typer.Option(1, help="torch threads."),
                  progress: bool = typer.Option(True, help="Show a progress bar.")):
-    """Train an expert with MaxEnt PPO on the task's reward."""
+    """Train an expert with MaxEnt PPO on the task's own reward."""
     from stages.train_expert import train_expert as stage
 
     _torch_threads(threads)
     overrides = _ppo_overrides(ppo, n_envs=n_envs, n_steps=n_steps, minibatch=minibatch, epochs=epochs, lr=lr)
-    _print_json(stage(task, out, steps=steps, seed=seed, mismatch=mismatch, ppo=overrides, eval_every=eval_every,
-                      eval_episodes=eval_episodes, resume=resume, show_progress=progress))
+    _print_json(stage(task, out, mismatch=mismatch, ppo=overrides, resume=resume, force=force, show_progress=progress,
+                      eval_episodes=eval_episodes, steps=steps, seed=seed, eval_every=eval_every))
 
 
 @app.command("collect-expert")
 @user_errors
-def collect_expert(expert: Path = typer.Option(..., help="Folder written by `ailo train-expert`."),
+def collect_expert(expert: Path = typer.Option(..., help="Folder written by `ailo train-expert` (or scripted:grid)."),
                    out: Path = typer.Option(..., help="Output .h5 file."),
-                   transitions: Optional[int] = typer.Option(None, min=1,
-                                                             help="Transitions to keep (default: the task's, 50)."),
-                   rollouts: int = typer.Option(10, min=1, help="Expert episodes to run and subsample from."),
-                   seed: int = typer.Option(0)):
+                   transitions: Optional[int] = typer.Option(None, help="Transitions to keep [default: the task's, "
+                                                                        "50; 1000 for humanoid]."),
+                   rollouts: int = typer.Option(10, help="Expert episodes to run and subsample from."),
+                   seed: int = typer.Option(0, help="Seed of the episodes and the subsampling."),
+                   force: bool = typer.Option(False, help="Replace an --out file that is not an ailo demonstration "
+                                                          "file.")):
     """Run the expert in its MDP, subsample (s, s') transitions, write the HDF5 demonstrations."""
     from stages.collect_expert import collect_expert as stage
 
-    _print_json(stage(expert, out, transitions=transitions, rollouts=rollouts, seed=seed))
+    _print_json(stage(expert, out, transitions=transitions, rollouts=rollouts, seed=seed, force=force))
 
 
 @app.command()
 @user_errors
 def evaluate(policy: Path = typer.Option(..., help="Policy folder (OUT/policy of a training run, or the run)."),
-             task: Optional[str] = typer.Option(None, help="Task (default: the policy's)."),
-             mismatch: Optional[str] = typer.Option(None, help="MDP to evaluate in (default: the policy's)."),
-             episodes: int = typer.Option(10, min=1),
-             seed: int = typer.Option(0),
+             task: Optional[str] = typer.Option(None, help="Task [default: the policy's]."),
+             mismatch: Optional[str] = typer.Option(None, help="MDP to evaluate in [default: the policy's]."),
+             episodes: int = typer.Option(10, help="Evaluation episodes."),
+             seed: int = typer.Option(0, help="Seed of the evaluation episodes."),
              demos: Optional[Path] = typer.Option(None, help="Demonstrations: adds the normalized return."),
-             out: Optional[Path] = typer.Option(None, help="Write the JSON here too.")):
+             out: Optional[Path] = typer.Option(None, help="Write the JSON here too."),
+             force: bool = typer.Option(False, help="Replace an --out file that is not an ailo evaluation.")):
     """Mean/std return of a policy's mean action over fresh episodes (and normalized, given demos)."""
     from stages.evaluate import evaluate as stage
 
-    _print_json(stage(policy, task=task, mismatch=mismatch, episodes=episodes, seed=seed, demos=demos, out=out))
+    _print_json(stage(policy, task=task, mismatch=mismatch, episodes=episodes, seed=seed, demos=demos, out=out,
+                      force=force))
 
 
 @app.command("pretrain-red")
 @user_errors
 def pretrain_red(demos: Path = typer.Option(..., help="Expert demonstrations (.h5)."),
                  out: Path = typer.Option(..., help="Output folder for the frozen RED."),
-                 epochs: int = typer.Option(3000, min=1, help="Full-batch Adam steps."),
-                 lr: float = typer.Option(1e-3, min=0.0), out_dim: int = typer.Option(64, min=1, help="K."),
-                 folds: int = typer.Option(5, min=2, help="Folds of the held-out lambda calibration."),
-                 ensemble: int = typer.Option(5, min=1, help="(random target, predictor) pairs averaged."),
-                 seed: int = typer.Option(0), threads: int = typer.Option(1)):
-    """Pretrain RED on the expert (s, s') pairs and calibrate lambda from held-out pairs."""
+                 epochs: Optional[int] = _red("epochs"), lr: Optional[float] = _red("lr"),
+                 out_dim: Optional[int] = _red("out_dim"), folds: Optional[int] = _red("folds"),
+                 ensemble: Optional[int] = _red("ensemble"), seed: Optional[int] = _red("seed"),
+                 calibration: Optional[str] = _red("calibration"),
+                 force: bool = typer.Option(False, help=FORCE_HELP),
+                 threads: int = typer.Option(1, help="torch threads.")):
+    """Pretrain RED on the expert (s, s') pairs, calibrate lambda and print the noise table."""
     from stages.pretrain_red import pretrain_red as stage
 
     _torch_threads(threads)
-    result = stage(demos, out, epochs=epochs, lr=lr, out_dim=out_dim, folds=folds, ensemble=ensemble, seed=seed)
+    result = stage(demos, out, force=force, epochs=epochs, lr=lr, out_dim=out_dim, folds=folds, ensemble=ensemble,
+                   seed=seed, calibration=calibration)
     _print_noise_table(result["noise_table"])
     _print_json(result)
 
@@ -171,8 +207,8 @@ def _print_noise_table(rows) -> None:
 @user_errors
 def red_check(red: Path = typer.Option(..., help="Folder written by `ailo pretrain-red`."),
               demos: Path = typer.Option(..., help="Expert demonstrations (.h5)."),
-              seed: int = typer.Option(0)):
-    """Print RED's noise table (paper Table 1): mean score for N/S in {0, 0.2, 0.5, 1, 2}."""
+              seed: int = typer.Option(0, help="Seed of the noise (pretrain-red's --seed gives its table).")):
+    """Print RED's noise table (the AILO paper's Table 1): mean score for N/S in {0, 0.2, 0.5, 1, 2}."""
     from stages.pretrain_red import red_check as stage
 
     result = stage(red, demos, seed=seed)
@@ -182,45 +218,49 @@ def red_check(red: Path = typer.Option(..., help="Folder written by `ailo pretra
 
 @app.command()
 @user_errors
-def train(algo: str = typer.Option(..., help="ailo, gaifo, vail, bco, i2l or rl."),
+def train(algo: str = typer.Option(..., help="ailo, gaifo, vail, bco, i2l or rl (or a registered plugin)."),
           task: str = typer.Option(..., help="Task."),
-          mismatch: str = typer.Option(..., help="The l-MDP: none, heavy[:k], light[:k], drag[:k], a+b."),
+          mismatch: str = typer.Option(..., help="The l-MDP: none, heavy[:k], light[:k], drag[:k], or a '+' "
+                                                 "composition."),
           out: Path = typer.Option(..., help="Output folder."),
           demos: Optional[Path] = typer.Option(None, help="Expert demonstrations (.h5); all but rl need them."),
           red: Optional[Path] = typer.Option(None, help="Pretrained RED folder (ailo)."),
-          steps: int = typer.Option(1_000_000, min=1), seed: int = typer.Option(0),
-          n_envs: Optional[int] = typer.Option(None, min=1), n_steps: Optional[int] = typer.Option(None, min=1),
-          minibatch: Optional[int] = typer.Option(None, min=1), epochs: Optional[int] = typer.Option(None, min=1),
-          lr: Optional[float] = typer.Option(None, min=0.0),
+          steps: Optional[int] = _run("steps"), seed: Optional[int] = _run("seed"),
+          n_envs: Optional[int] = _ppo("n_envs"), n_steps: Optional[int] = _ppo("n_steps"),
+          minibatch: Optional[int] = _ppo("minibatch"), epochs: Optional[int] = _ppo("epochs"),
+          lr: Optional[float] = _ppo("lr"),
           ppo: Optional[List[str]] = typer.Option(None, help=PPO_HELP),
           param: Optional[List[str]] = typer.Option(None, help=PARAM_HELP),
-          eval_every: int = typer.Option(25, min=0), eval_episodes: int = typer.Option(5, min=1),
-          final_eval_episodes: int = typer.Option(10, min=1),
-          checkpoint_every: int = typer.Option(10, min=0),
-          resume: bool = typer.Option(False, help="Continue from OUT/checkpoint if present."),
-          threads: int = typer.Option(1), progress: bool = typer.Option(True)):
+          eval_every: Optional[int] = _run("eval_every"), eval_episodes: Optional[int] = _run("eval_episodes"),
+          final_eval_episodes: Optional[int] = _run("final_eval_episodes"),
+          checkpoint_every: Optional[int] = _run("checkpoint_every"),
+          resume: bool = typer.Option(False, help="Continue from OUT/checkpoint (same settings, --steps may grow)."),
+          force: bool = typer.Option(False, help=FORCE_HELP),
+          threads: int = typer.Option(1, help="torch threads."),
+          progress: bool = typer.Option(True, help="Show a progress bar.")):
     """Train a learner in the l-MDP with one algorithm; writes policy, curve.csv, metrics.json, checkpoint."""
     from stages.train import train as stage
 
     _torch_threads(threads)
     overrides = _ppo_overrides(ppo, n_envs=n_envs, n_steps=n_steps, minibatch=minibatch, epochs=epochs, lr=lr)
-    _print_json(stage(algo, task, mismatch, out, demos=demos, red=red, steps=steps, seed=seed, ppo=overrides,
-                      params=parse_pairs(param, "param"), eval_every=eval_every, eval_episodes=eval_episodes,
-                      final_eval_episodes=final_eval_episodes, checkpoint_every=checkpoint_every, resume=resume,
-                      show_progress=progress))
+    _print_json(stage(algo, task, mismatch, out, demos=demos, red=red, ppo=overrides,
+                      params=parse_pairs(param, "param"), resume=resume, force=force, show_progress=progress,
+                      steps=steps, seed=seed, eval_every=eval_every, eval_episodes=eval_episodes,
+                      final_eval_episodes=final_eval_episodes, checkpoint_every=checkpoint_every))
 
 
 @app.command()
 @user_errors
 def report(runs: List[Path] = typer.Argument(..., help="Run folders written by `ailo train`."),
-           out: Path = typer.Option(..., help="Output folder (report.md, table.csv, curves_*.png)."),
-           title: str = typer.Option("ailo report")):
-    """Table of final normalized returns and learning curves from training runs."""
+           out: Path = typer.Option(..., help="Output folder (report.md, table.csv, runs.csv, curves)."),
+           title: str = typer.Option("ailo report", help="Title of report.md."),
+           force: bool = typer.Option(False, help="Write into an --out folder that is not an earlier report "
+                                                  "(only the report's own files are replaced).")):
+    """Tables (normalized and absolute returns, forward progress, seeds) and learning curves of runs."""
     from stages.report import report as stage
 
-    summary = stage(runs, out, title=title)
+    stage(runs, out, title=title, force=force)
     typer.echo((Path(out) / "report.md").read_text())
-    del summary
 
 
 def main() -> None:

@@ -16,6 +16,7 @@ from ailo.demos import write_demos
 from ailo.errors import AiloError
 from ailo.evaluation import Evaluator
 from ailo.gridworld import DiagonalExpert, GridWorld
+from ailo.outputs import check_output_file
 from ailo.policy_io import LoadedPolicy, load_policy
 from ailo.tasks import get_task
 
@@ -35,9 +36,24 @@ def _scripted(expert: str) -> LoadedPolicy:
     return LoadedPolicy(DiagonalExpert(GridWorld().size), None, {"task": "grid", "mismatch": "none"})
 
 
+def _is_demos(path: Path) -> bool:
+    try:
+        import h5py
+
+        with h5py.File(path, "r") as f:
+            return "schema_version" in f.attrs and "observations" in f
+    except OSError:
+        return False
+
+
 def collect_expert(expert: str | Path, out: str | Path, transitions: int | None = None, rollouts: int = 10,
-                   seed: int = 0) -> dict:
-    """Write demonstrations of ``expert`` (a run/policy folder, or ``scripted:grid``) to ``out``."""
+                   seed: int = 0, force: bool = False) -> dict:
+    """Write demonstrations of ``expert`` (a run/policy folder, or ``scripted:grid``) to ``out``
+    (a new file, an earlier demonstration file, or with ``force`` any file)."""
+    for name, value, lo in (("--transitions", transitions, 1), ("--rollouts", rollouts, 1), ("--seed", seed, 0)):
+        if value is not None and value < lo:
+            raise AiloError(f"{name} is {value}: it must be at least {lo}")
+    check_output_file(out, _is_demos, "an ailo demonstration file", force=force)
     if str(expert).startswith("scripted:"):
         loaded = _scripted(str(expert))
     else:

@@ -10,6 +10,9 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from ailo.algorithms import build_params
 from ailo.checkpoint import write_json
+from ailo.config import to_dict
+from ailo.errors import AiloError
+from ailo.outputs import claim_folder, finished_run, remove_own, write_owner
 from ailo.nets import RunningNorm, make_policy
 from ailo.policy_io import save_policy
 from ailo.ppo import PPOConfig
@@ -27,16 +30,35 @@ def _fmt(v) -> str:
     return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.3g}"
 
 
-def run_training(cfg: TrainConfig, out: str | Path, demos=None, red=None, resume: bool = False,
+#: What a run folder holds (besides the algorithm's extra policies, e.g. ``advisor/``).
+RUN_FILES = ("policy", "best_policy", "checkpoint", "curve.csv", "metrics.json", "config.json", "diverged.json")
+
+
+def run_training(cfg: TrainConfig, out: str | Path, demos=None, red=None, resume: bool = False, force: bool = False,
                  show_progress: bool = True, meta: dict | None = None) -> dict:
-    """Train, then write ``out/{policy.*, metrics.json, curve.csv, config.json, checkpoint/}``."""
-    out = Path(out)
-    trainer = Trainer(cfg, demos=demos, red=red)
+    """Train, then write ``out/{policy.*, metrics.json, curve.csv, config.json, checkpoint/}``.
+
+    ``out`` may be new, empty, or a run folder: continued with ``resume`` (every setting compared
+    with the checkpoint's), replaced with ``force``; anything else is refused (:mod:`ailo.outputs`).
+    """
+    out = claim_folder(out, "run", force=force, keep=resume)
+    prev = finished_run(out)
+    trainer = Trainer(cfg, demos=demos, red=red)      # every setting is checked before anything is written
     try:
+        resumed = False
         if resume:
-            trainer.resume(out / "checkpoint")
+            resumed = trainer.resume(out / "checkpoint")
+        if prev is not None and not resumed:
+            if not force:
+                hint = "--resume to continue it (same settings), " if prev.get("algo") == cfg.algo else ""
+                raise AiloError(f"--out {out} holds a {prev.get('algo', 'training')} run (seed {prev.get('seed', '?')}): "
+                                f"pass {hint}--force to replace it, or another --out")
+            remove_own(out, RUN_FILES)
         out.mkdir(parents=True, exist_ok=True)
-        write_json(out / "config.json", {"train": cfg.to_dict(), "algo_params": vars(trainer.params), **(meta or {})})
+        files = [*RUN_FILES, *trainer.algo.extra_policies()]
+        write_owner(out, "run", files, algo=cfg.algo, seed=cfg.seed, task=cfg.task, mismatch=str(trainer.mismatch))
+        write_json(out / "config.json", {"train": cfg.to_dict(), "algo_params": to_dict(trainer.params),
+                                         **(meta or {})})
         label = f"{cfg.algo} {cfg.task}/{trainer.mismatch}"
         with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                       TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TimeRemainingColumn(),
@@ -54,7 +76,14 @@ def run_training(cfg: TrainConfig, out: str | Path, demos=None, red=None, resume
                     info += f" | eval {_fmt(row['eval_return'])}"
                 bar.update(task, completed=row["env_steps"], info=info)
 
-            metrics = trainer.run(out, progress)
+            try:
+                metrics = trainer.run(out, progress)
+            except AiloError as e:
+                if "diverged" in str(e):
+                    write_json(out / "diverged.json", {"error": str(e), "iteration": trainer.iteration,
+                                                       "env_steps": trainer.env_steps})
+                    trainer.write_curve(out / "curve.csv")
+                raise
         save_policy(out / "policy", trainer.ppo.policy, trainer.ppo.obs_norm if cfg.ppo.normalize_obs else None,
                     {"task": cfg.task, "mismatch": str(trainer.mismatch), "algo": cfg.algo, "seed": cfg.seed,
                      "env_steps": trainer.env_steps})

@@ -2,20 +2,38 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 
 from ailo.checkpoint import write_json
 from ailo.demos import read_demos
+from ailo.errors import AiloError
 from ailo.evaluation import Evaluator, summarize
+from ailo.outputs import check_output_file
 from ailo.policy_io import load_policy
 from ailo.tasks import get_task, parse_mismatch
 from stages.collect_expert import resolve_policy_dir
 
 
+def _is_evaluation(path: Path) -> bool:
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError, UnicodeDecodeError):
+        return False
+    return isinstance(data, dict) and {"policy", "returns", "note"} <= set(data)
+
+
 def evaluate(policy: str | Path, task: str | None = None, mismatch: str | None = None, episodes: int = 10,
-             seed: int = 0, demos: str | Path | None = None, out: str | Path | None = None) -> dict:
+             seed: int = 0, demos: str | Path | None = None, out: str | Path | None = None, force: bool = False) -> dict:
+    """Mean/std return of a saved policy's mean action over fresh episodes (normalized given ``demos``);
+    with ``out``, also written there (a new file, an earlier evaluation, or with ``force`` any file)."""
+    for name, value, lo in (("--episodes", episodes, 1), ("--seed", seed, 0)):
+        if value < lo:
+            raise AiloError(f"{name} is {value}: it must be at least {lo}")
+    if out is not None:
+        check_output_file(out, _is_evaluation, "an ailo evaluation", force=force)
     loaded = load_policy(resolve_policy_dir(policy))
     task = task or loaded.meta.get("task")
     spec = get_task(task)

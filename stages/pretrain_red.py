@@ -4,27 +4,36 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ailo.checkpoint import atomic_dir, write_json
+from ailo.checkpoint import atomic_files, write_json
+from ailo.config import build
 from ailo.demos import read_demos
+from ailo.outputs import claim_folder, write_owner
 from ailo.red import REDConfig, load_red, noise_table, pretrain_red as fit_red, save_red
 
+RED_FILES = ("red.json", "red.safetensors", "summary.json")
 
-def pretrain_red(demos: str | Path, out: str | Path, epochs: int = 3000, lr: float = 1e-3, out_dim: int = 64,
-                 folds: int = 5, ensemble: int = 5, seed: int = 0) -> dict:
+
+def pretrain_red(demos: str | Path, out: str | Path, force: bool = False, **settings) -> dict:
+    """Fit RED on ``demos`` with :class:`ailo.red.REDConfig` ``settings`` and write it to ``out``
+    (new, empty, an earlier RED, or with ``force`` any folder: only RED's own files are replaced)."""
+    cfg = build(REDConfig, {k: v for k, v in settings.items() if v is not None}, what="pretrain-red")
+    out = claim_folder(out, "red", force=force)
     d = read_demos(demos)
-    red = fit_red(d, REDConfig(epochs=epochs, lr=lr, out_dim=out_dim, folds=folds, ensemble=ensemble, seed=seed))
-    table = noise_table(red, d, seed=seed)
+    red = fit_red(d, cfg)
+    table = noise_table(red, d, seed=cfg.seed)
     summary = {"demos": str(demos), "task": d.task, "transitions": len(d), **{k: v for k, v in red.calibration.items()
                                                                               if k != "loss_curve"},
                "noise_table": table}
-    with atomic_dir(out) as tmp:
+    with atomic_files(out) as tmp:
         save_red(tmp, red)
         write_json(tmp / "summary.json", summary)
+        write_owner(tmp, "red", RED_FILES, task=d.task)
     return summary
 
 
 def red_check(red: str | Path, demos: str | Path, seed: int = 0) -> dict:
+    """The noise table of a saved RED on ``demos`` (the same as ``pretrain-red`` printed for them)."""
     d = read_demos(demos)
     model = load_red(red)
-    d.check_task(d.task, model.obs_dim)
+    model.check_demos(d, where=f"RED {red}")
     return {"red": str(red), "demos": str(demos), "lambda": model.lam, "noise_table": noise_table(model, d, seed=seed)}

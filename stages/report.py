@@ -31,6 +31,7 @@ import numpy as np
 from ailo.algorithms import algorithm_names
 from ailo.checkpoint import atomic_files, write_json
 from ailo.errors import AiloError
+from ailo.outputs import claim_folder, write_owner
 
 #: Evaluations averaged for the "last evaluations" column.
 LAST_K = 5
@@ -149,7 +150,8 @@ def _run_row(d: dict) -> dict:
     return row
 
 
-def report(runs: list[str | Path], out: str | Path, title: str = "ailo report") -> dict:
+def report(runs: list[str | Path], out: str | Path, title: str = "ailo report", force: bool = False) -> dict:
+    claim_folder(out, "report", force=force)
     runs = [Path(r) for r in runs]
     if not runs:
         raise AiloError("no runs given: pass the --out folders of `ailo train`")
@@ -236,6 +238,8 @@ def report(runs: list[str | Path], out: str | Path, title: str = "ailo report") 
     figures = {}
     out = Path(out)
     with atomic_files(out) as tmp:
+        write_owner(tmp, "report", ["report.md", "table.csv", "runs.csv", "summary.json", "curves",
+                                    *[f"curves_{t}_{_slug(mm)}.png" for t, mm in settings]])
         import matplotlib
 
         matplotlib.use("Agg")

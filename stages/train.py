@@ -6,6 +6,7 @@ from pathlib import Path
 
 from ailo.algorithms import get_algorithm
 from ailo.demos import read_demos
+from ailo.errors import AiloError
 from ailo.red import load_red
 from ailo.trainer import TrainConfig
 from stages.common import ppo_config, run_training
@@ -14,25 +15,32 @@ from stages.common import ppo_config, run_training
 def scoped_params(algo: str, params: dict | None) -> dict:
     """``KEY=VALUE`` applies to any algorithm; ``ALGO.KEY=VALUE`` only to ``ALGO`` (so one command
     line or pipeline can carry settings for several algorithms)."""
+    from ailo.algorithms import algorithm_names
+
     out = {}
     for key, value in (params or {}).items():
         scope, dot, name = key.partition(".")
         if not dot:
             out[key] = value
-        elif scope == algo:
+            continue
+        if scope not in algorithm_names():
+            raise AiloError(f"--param {key}: {scope!r} is not an algorithm: write KEY=VALUE, or ALGO.KEY=VALUE with "
+                            f"ALGO one of {', '.join(algorithm_names())}")
+        if scope == algo:
             out[name] = value
     return out
 
 
 def train(algo: str, task: str, mismatch: str, out: str | Path, demos: str | Path | None = None,
-          red: str | Path | None = None, steps: int = 1_000_000, seed: int = 0, ppo: dict | None = None,
-          params: dict | None = None, eval_every: int = 25, eval_episodes: int = 5, final_eval_episodes: int = 10,
-          checkpoint_every: int = 10, resume: bool = False, show_progress: bool = True) -> dict:
+          red: str | Path | None = None, ppo: dict | None = None, params: dict | None = None,
+          resume: bool = False, force: bool = False, show_progress: bool = True, **run) -> dict:
+    """``run``: the other :class:`ailo.trainer.TrainConfig` fields (steps, seed, eval_every, ...)."""
     cls = get_algorithm(algo)
+    cfg = TrainConfig(task=task, mismatch=mismatch, algo=algo, ppo=ppo_config(ppo),
+                      algo_params=scoped_params(algo, params), **{k: v for k, v in run.items() if v is not None})
     d = read_demos(demos) if demos is not None else None
     r = load_red(red) if (red is not None and "red" in cls.requires) else None
-    cfg = TrainConfig(task=task, mismatch=mismatch, algo=algo, steps=steps, seed=seed, ppo=ppo_config(ppo),
-                      algo_params=scoped_params(algo, params), eval_every=eval_every, eval_episodes=eval_episodes,
-                      final_eval_episodes=final_eval_episodes, checkpoint_every=checkpoint_every)
+    if r is not None and d is not None:
+        r.check_demos(d)
     meta = {"stage": "train", "demos": str(demos) if demos else None, "red": str(red) if red else None}
-    return run_training(cfg, out, demos=d, red=r, resume=resume, show_progress=show_progress, meta=meta)
+    return run_training(cfg, out, demos=d, red=r, resume=resume, force=force, show_progress=show_progress, meta=meta)

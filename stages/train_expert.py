@@ -8,15 +8,16 @@ from ailo.trainer import TrainConfig
 from stages.common import ppo_config, run_training
 
 
-def train_expert(task: str, out: str | Path, steps: int = 1_000_000, seed: int = 0, mismatch: str = "none",
-                 ppo: dict | None = None, eval_every: int = 25, eval_episodes: int = 10, resume: bool = False,
-                 show_progress: bool = True) -> dict:
+def train_expert(task: str, out: str | Path, mismatch: str = "none", ppo: dict | None = None, resume: bool = False,
+                 force: bool = False, show_progress: bool = True, eval_episodes: int | None = None, **run) -> dict:
     """Train an expert on ``task`` (under ``mismatch``, default the e-MDP itself) and write ``out``.
 
-    ``ppo`` overrides :class:`ailo.ppo.PPOConfig` fields; reward normalization is on by default
-    for expert training (the env reward's scale differs per task).
+    ``ppo`` overrides :class:`ailo.ppo.PPOConfig` fields; ``run`` the other
+    :class:`ailo.trainer.TrainConfig` fields (steps, seed, eval_every). Every evaluation, the final
+    one included, runs ``eval_episodes`` episodes (10 by default): ``best_policy/`` is selected by it.
     """
-    overrides = {"normalize_reward": True, **(ppo or {})}
-    cfg = TrainConfig(task=task, mismatch=mismatch, algo="rl", steps=steps, seed=seed, ppo=ppo_config(overrides),
-                      eval_every=eval_every, eval_episodes=eval_episodes, final_eval_episodes=eval_episodes)
-    return run_training(cfg, out, resume=resume, show_progress=show_progress, meta={"stage": "train-expert"})
+    episodes = eval_episodes or 10
+    cfg = TrainConfig(task=task, mismatch=mismatch, algo="rl", ppo=ppo_config(ppo), eval_episodes=episodes,
+                      final_eval_episodes=episodes, **{k: v for k, v in run.items() if v is not None})
+    return run_training(cfg, out, resume=resume, force=force, show_progress=show_progress,
+                        meta={"stage": "train-expert"})

@@ -118,7 +118,10 @@ def test_report_writes_table_and_curves_and_keeps_other_files(pipeline, tmp_path
     (out / "COMMAND.md").write_text("keep me")
     ailo("train", "--algo", "rl", "--task", "hopper", "--mismatch", "heavy", "--demos", d / "demos.h5",
          "--out", tmp_path / "rl", "--steps", "256", "--eval-every", "0", "--final-eval-episodes", "1", *tiny, cwd=tmp_path)
-    ailo("report", tmp_path / "rl", "--out", out, cwd=tmp_path)
+    p = ailo("report", tmp_path / "rl", "--out", out, cwd=tmp_path, ok=False)    # a folder ailo did not write
+    assert p.returncode == 2 and "--force" in p.stderr and sorted(x.name for x in out.iterdir()) == ["COMMAND.md"]
+    ailo("report", tmp_path / "rl", "--out", out, "--force", cwd=tmp_path)
+    ailo("report", tmp_path / "rl", "--out", out, cwd=tmp_path)                   # now it is a report folder
     assert (out / "COMMAND.md").read_text() == "keep me"
     assert "| hopper | heavy:2 | rl | 1 |" in (out / "report.md").read_text()
     assert len(list((out / "curves").glob("*.csv"))) == 1

@@ -12,10 +12,11 @@ def test_parse_defaults_and_composition():
     assert str(parse_mismatch("drag")) == "drag:2"
     mm = parse_mismatch("heavy:1.5+drag:3")
     assert mm.factor("heavy") == 1.5 and mm.factor("drag") == 3 and mm.factor("light") == 1.0
-    assert parse_mismatch("heavy:2+heavy:1.5").factor("heavy") == pytest.approx(3.0)
+    assert str(parse_mismatch(" Heavy:1.5 + drag:3 ")) == "heavy:1.5+drag:3"
 
 
-@pytest.mark.parametrize("bad", ["foo", "heavy:x", "heavy:-1", "heavy:0", "drag:nan", "heavy+bogus:2", "nodiag:2"])
+@pytest.mark.parametrize("bad", ["foo", "heavy:x", "heavy:-1", "heavy:0", "drag:nan", "heavy+bogus:2", "nodiag:2",
+                                 "heavy+heavy", "heavy:1e300", "none+heavy", "light:inf", "drag:0.001"])
 def test_parse_errors_name_the_fix(bad):
     with pytest.raises(AiloError) as e:
         parse_mismatch(bad)
@@ -68,8 +69,8 @@ def test_describe_reports_the_factors():
     assert d["factors"] == {"heavy": 2.0, "light": 0.5, "drag": 3.0}
 
 
-def test_heavy_composes_multiplicatively():
-    d = describe("hopper", "heavy:2+heavy:1.5")
+def test_heavy_scales_the_total_mass_by_its_factor():
+    d = describe("hopper", "heavy:3")
     assert d["l_mdp"]["total_mass"] == pytest.approx(3 * d["e_mdp"]["total_mass"])
 
 

@@ -57,6 +57,9 @@ class TaskSpec:
     """Default number of expert transitions in a demonstration file (paper A.2)."""
     mismatch_kinds: tuple[str, ...] = ("heavy", "light", "drag")
     factory: Callable[..., gym.Env] | None = field(default=None, compare=False)
+    ends_on: str = "failure"
+    """What ends an episode before its time limit: ``failure`` (the agent fell: locomotion tasks)
+    or ``success`` (the goal was reached: the grid world)."""
     obs_qpos_skip: int | None = 1
     """The observation starts with ``qpos[obs_qpos_skip:]`` then ``qvel`` (Gymnasium's v5 default,
     which leaves out the root's horizontal position): what :func:`set_state_from_obs` needs.
@@ -70,7 +73,7 @@ TASKS: dict[str, TaskSpec] = {
     "ant": TaskSpec("ant", "Ant-v5", obs_qpos_skip=2),
     "humanoid": TaskSpec("humanoid", "Humanoid-v5", demo_transitions=1000, obs_qpos_skip=2),
     "grid": TaskSpec("grid", None, max_episode_steps=20, demo_transitions=5, mismatch_kinds=("nodiag",),
-                     factory=GridWorld, obs_qpos_skip=None),
+                     factory=GridWorld, obs_qpos_skip=None, ends_on="success"),
 }
 
 #: The factors a mismatch term may take (beyond them the simulation is no longer physical).
@@ -220,7 +223,7 @@ def physical_parameters(env: gym.Env) -> dict:
     }
 
 
-def make_env(task: TaskSpec | str, mismatch: Mismatch | str = "none") -> gym.Env:
+def make_env(task: TaskSpec | str, mismatch: Mismatch | str = "none", **env_kwargs) -> gym.Env:
     """Create one un-wrapped environment of ``task`` with ``mismatch`` applied.
 
     Time limits are enforced by :class:`ailo.vec_env.VecEnv` (and :func:`ailo.vec_env.run_episodes`),
@@ -230,9 +233,9 @@ def make_env(task: TaskSpec | str, mismatch: Mismatch | str = "none") -> gym.Env
     mm = parse_mismatch(mismatch, task) if isinstance(mismatch, str) else mismatch
     if task.factory is not None:
         if task.name == "grid":
-            return task.factory(allow_diagonal=not mm.has("nodiag"))
-        return task.factory()
-    env = gym.make(task.env_id, disable_env_checker=True).unwrapped
+            return task.factory(allow_diagonal=not mm.has("nodiag"), **env_kwargs)
+        return task.factory(**env_kwargs)
+    env = gym.make(task.env_id, disable_env_checker=True, **env_kwargs).unwrapped
     apply_mismatch(env.model, env.data, mm)
     return env
 

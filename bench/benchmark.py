@@ -65,7 +65,7 @@ def run_one(job: dict) -> dict:
 
 
 def _train(job: dict, out: Path) -> dict:
-    from stages.train import train
+    from ailo.stages.train import train
 
     t = time.time()
     m = train(job["algo"], job["task"], job["mismatch"], out, demos=job["demos"], red=job["red"], steps=job["steps"],
@@ -162,7 +162,7 @@ def main(argv: list[str] | None = None) -> None:
                       f"{m.get('final_eval_normalized', float('nan')):.3f}", flush=True)
                 results.append(m)
     if args.report is not None:
-        from stages.report import report
+        from ailo.stages.report import report
 
         report([j["out"] for j in jobs], args.report, title=f"{args.task}: {', '.join(args.algos)}")
         cmd = " ".join(["python", "bench/benchmark.py", *(sys.argv[1:] if argv is None else argv)])

@@ -24,7 +24,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--episodes", type=int, default=10)
     args = ap.parse_args()
-    from stages.evaluate import evaluate
+    from ailo.stages.evaluate import evaluate
 
     args.out.mkdir(parents=True, exist_ok=True)
     shutil.copy(args.run / "metrics.json", args.out / "train_metrics.json")

@@ -24,7 +24,7 @@ from ailo.ppo import PPOConfig  # noqa: E402
 from ailo.red import REDConfig  # noqa: E402
 from ailo.trainer import TrainConfig  # noqa: E402
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, rich_markup_mode=None,
                   help="Imitation learning from observations under transition-model disparity.")
 
 PPO_HELP = "Any MaxEnt PPO setting as KEY=VALUE (e.g. normalize-reward=false); repeatable; docs/ppo.md lists them."
@@ -130,7 +130,7 @@ def train_expert(task: str = typer.Option(..., help="Task to train the expert on
                  threads: int = typer.Option(1, help="torch threads."),
                  progress: bool = typer.Option(True, help="Show a progress bar.")):
     """Train an expert with MaxEnt PPO on the task's own reward."""
-    from stages.train_expert import train_expert as stage
+    from ailo.stages.train_expert import train_expert as stage
 
     _torch_threads(threads)
     overrides = _ppo_overrides(ppo, n_envs=n_envs, n_steps=n_steps, minibatch=minibatch, epochs=epochs, lr=lr)
@@ -149,7 +149,7 @@ def collect_expert(expert: Path = typer.Option(..., help="Folder written by `ail
                    force: bool = typer.Option(False, help="Replace an --out file that is not an ailo demonstration "
                                                           "file.")):
     """Run the expert in its MDP, subsample (s, s') transitions, write the HDF5 demonstrations."""
-    from stages.collect_expert import collect_expert as stage
+    from ailo.stages.collect_expert import collect_expert as stage
 
     _print_json(stage(expert, out, transitions=transitions, rollouts=rollouts, seed=seed, force=force))
 
@@ -165,7 +165,7 @@ def evaluate(policy: Path = typer.Option(..., help="Policy folder (OUT/policy of
              out: Optional[Path] = typer.Option(None, help="Write the JSON here too."),
              force: bool = typer.Option(False, help="Replace an --out file that is not an ailo evaluation.")):
     """Mean/std return of a policy's mean action over fresh episodes (and normalized, given demos)."""
-    from stages.evaluate import evaluate as stage
+    from ailo.stages.evaluate import evaluate as stage
 
     _print_json(stage(policy, task=task, mismatch=mismatch, episodes=episodes, seed=seed, demos=demos, out=out,
                       force=force))
@@ -182,7 +182,7 @@ def pretrain_red(demos: Path = typer.Option(..., help="Expert demonstrations (.h
                  force: bool = typer.Option(False, help=FORCE_HELP),
                  threads: int = typer.Option(1, help="torch threads.")):
     """Pretrain RED on the expert (s, s') pairs, calibrate lambda and print the noise table."""
-    from stages.pretrain_red import pretrain_red as stage
+    from ailo.stages.pretrain_red import pretrain_red as stage
 
     _torch_threads(threads)
     result = stage(demos, out, force=force, epochs=epochs, lr=lr, out_dim=out_dim, folds=folds, ensemble=ensemble,
@@ -209,7 +209,7 @@ def red_check(red: Path = typer.Option(..., help="Folder written by `ailo pretra
               demos: Path = typer.Option(..., help="Expert demonstrations (.h5)."),
               seed: int = typer.Option(0, help="Seed of the noise (pretrain-red's --seed gives its table).")):
     """Print RED's noise table (the AILO paper's Table 1): mean score for N/S in {0, 0.2, 0.5, 1, 2}."""
-    from stages.pretrain_red import red_check as stage
+    from ailo.stages.pretrain_red import red_check as stage
 
     result = stage(red, demos, seed=seed)
     _print_noise_table(result["noise_table"])
@@ -239,7 +239,7 @@ def train(algo: str = typer.Option(..., help="ailo, gaifo, vail, bco, i2l or rl 
           threads: int = typer.Option(1, help="torch threads."),
           progress: bool = typer.Option(True, help="Show a progress bar.")):
     """Train a learner in the l-MDP with one algorithm; writes policy, curve.csv, metrics.json, checkpoint."""
-    from stages.train import train as stage
+    from ailo.stages.train import train as stage
 
     _torch_threads(threads)
     overrides = _ppo_overrides(ppo, n_envs=n_envs, n_steps=n_steps, minibatch=minibatch, epochs=epochs, lr=lr)
@@ -257,7 +257,7 @@ def report(runs: List[Path] = typer.Argument(..., help="Run folders written by `
            force: bool = typer.Option(False, help="Write into an --out folder that is not an earlier report "
                                                   "(only the report's own files are replaced).")):
     """Tables (normalized and absolute returns, forward progress, seeds) and learning curves of runs."""
-    from stages.report import report as stage
+    from ailo.stages.report import report as stage
 
     stage(runs, out, title=title, force=force)
     typer.echo((Path(out) / "report.md").read_text())

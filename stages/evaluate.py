@@ -14,7 +14,7 @@ from ailo.evaluation import Evaluator, summarize
 from ailo.outputs import check_output_file
 from ailo.policy_io import load_policy
 from ailo.tasks import get_task, parse_mismatch
-from stages.collect_expert import resolve_policy_dir
+from ailo.stages.collect_expert import resolve_policy_dir
 
 
 def _is_evaluation(path: Path) -> bool:

@@ -9,7 +9,7 @@ from ailo.demos import read_demos
 from ailo.errors import AiloError
 from ailo.red import load_red
 from ailo.trainer import TrainConfig
-from stages.common import ppo_config, run_training
+from ailo.stages.common import ppo_config, run_training
 
 
 def scoped_params(algo: str, params: dict | None) -> dict:

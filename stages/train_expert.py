@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ailo.trainer import TrainConfig
-from stages.common import ppo_config, run_training
+from ailo.stages.common import ppo_config, run_training
 
 
 def train_expert(task: str, out: str | Path, mismatch: str = "none", ppo: dict | None = None, resume: bool = False,

@@ -353,7 +353,7 @@ def test_cli_trains_a_baseline(tmp_path):
     from typer.testing import CliRunner
 
     from ailo.demos import write_demos
-    from cli.main import app
+    from ailo.cli.main import app
 
     d = random_demos("grid", n=5)
     write_demos(tmp_path / "grid.h5", d.observations, d.next_observations, task="grid", mismatch="none",
@@ -388,7 +388,7 @@ def test_absorbing_terminal_steps_are_worth_the_worst_reward_forever():
     done[2, 1] = True
     batch = toy_batch(obs, rng.uniform(-1, 1, (6, 2, 2)), obs + 0.1, done)
     batch.terminated[:] = done
-    plain = GAIfO(toy_ctx(toy_demos(s_e, s_e), 3), GAIfOParams(reward_form="airl")).reward(batch)
+    plain = GAIfO(toy_ctx(toy_demos(s_e, s_e), 3), GAIfOParams(reward_form="airl", absorbing=False)).reward(batch)
     r = algo.reward(batch)
     gamma = algo.ctx.gamma
     np.testing.assert_allclose(r[~done], plain[~done], rtol=1e-6)

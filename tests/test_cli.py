@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def ailo(*args, cwd, ok=True):
     env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": "1"}
-    p = subprocess.run([sys.executable, "-m", "cli.main", *map(str, args)], cwd=cwd, env={**env, "PYTHONPATH": str(ROOT)},
+    p = subprocess.run([sys.executable, "-m", "ailo.cli.main", *map(str, args)], cwd=cwd, env={**env, "PYTHONPATH": str(ROOT)},
                        capture_output=True, text=True, timeout=600)
     if ok:
         assert p.returncode == 0, p.stderr[-2000:]
@@ -92,7 +92,7 @@ def test_corrupt_inputs_exit_2(tmp_path, pipeline):
 
 
 def test_scoped_params_apply_to_their_algorithm_only():
-    from stages.train import scoped_params
+    from ailo.stages.train import scoped_params
 
     p = {"gp-coef": "5", "ailo.advisor-lr": "1e-3", "vail.i-c": "0.5"}
     assert scoped_params("ailo", p) == {"gp-coef": "5", "advisor-lr": "1e-3"}
@@ -146,7 +146,7 @@ def _fake_run(folder: Path, seed: int, evals: list[float], lr: float | None = No
 
 
 def test_report_averages_seeds_and_the_last_evaluations_with_sample_std(tmp_path):
-    from stages.report import report
+    from ailo.stages.report import report
 
     a = _fake_run(tmp_path / "a", 0, [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6])  # last 5: 0.2..0.6 -> 0.4
     b = _fake_run(tmp_path / "b", 1, [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0], forward=5.0)  # last 5: 0.2; stands
@@ -168,7 +168,7 @@ def test_report_averages_seeds_and_the_last_evaluations_with_sample_std(tmp_path
 
 def test_report_refuses_two_runs_of_one_setting_and_seed_and_corrupt_metrics(tmp_path):
     from ailo.errors import AiloError
-    from stages.report import report
+    from ailo.stages.report import report
 
     a = _fake_run(tmp_path / "a", 0, [0.2])
     b = _fake_run(tmp_path / "b", 0, [0.4])
@@ -181,7 +181,7 @@ def test_report_refuses_two_runs_of_one_setting_and_seed_and_corrupt_metrics(tmp
 
 
 def test_report_never_averages_runs_whose_settings_differ_by_more_than_the_seed(tmp_path):
-    from stages.report import report
+    from ailo.stages.report import report
 
     a = _fake_run(tmp_path / "a", 0, [0.2], lr=1e-4)
     b = _fake_run(tmp_path / "b", 1, [0.4], lr=1e-4)   # another seed (and env_workers, which changes nothing)
@@ -207,6 +207,6 @@ def test_reward_probe_scores_the_learner_and_reference_policies_with_a_runs_rewa
     assert set(rows) == {"learner (mean action)", "learner (sampled)", "advisor (mean action)", "expert"}
     for r in rows.values():
         assert 1 <= r["length"] <= 1000 and r["episodes"] == 2
-        assert r["reward_per_step"] > 0 and 0 <= r["red_per_step"] <= 1      # gail reward: softplus > 0
+        assert np.isfinite(r["reward_per_step"]) and 0 <= r["red_per_step"] <= 1
     bad = subprocess.run([*cmd, d / "expert"], cwd=d, env=env, capture_output=True, text=True, timeout=600)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr and bad.stderr.startswith("error:")

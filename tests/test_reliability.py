@@ -23,7 +23,7 @@ TINY = ["--n-envs", "2", "--n-steps", "64", "--minibatch", "64", "--epochs", "1"
 
 def ailo(*args, cwd, ok=True, timeout=300):
     env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
-    p = subprocess.run([sys.executable, "-m", "cli.main", *map(str, args)], cwd=cwd, env=env, capture_output=True,
+    p = subprocess.run([sys.executable, "-m", "ailo.cli.main", *map(str, args)], cwd=cwd, env=env, capture_output=True,
                        text=True, timeout=timeout)
     if ok:
         assert p.returncode == 0, p.stderr[-2000:]
@@ -174,17 +174,19 @@ def test_kill_at_random_points_then_resume_is_exact_or_refused(files, tmp_path):
     """kill -9 a run at random moments (inside checkpoint writes too: one every iteration), resume
     each time; the finished run equals an uninterrupted one."""
     ref = tmp_path / "ref"
-    _train(files, ref, "--steps", "768", "--checkpoint-every", "1")
+    t0 = time.time()
+    _train(files, ref, "--steps", "1536", "--checkpoint-every", "1")
+    duration = time.time() - t0
     out = tmp_path / "killed"
     env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
-    cmd = [sys.executable, "-m", "cli.main", "train", "--algo", "ailo", "--task", "hopper", "--mismatch", "heavy",
-           "--demos", str(files / "demos.h5"), "--red", str(files / "red"), "--out", str(out), "--steps", "768",
-           *TINY, "--checkpoint-every", "1", "--resume"]
+    cmd = [sys.executable, "-m", "ailo.cli.main", "train", "--algo", "ailo", "--task", "hopper", "--mismatch",
+           "heavy", "--demos", str(files / "demos.h5"), "--red", str(files / "red"), "--out", str(out), "--steps",
+           "1536", *TINY, "--checkpoint-every", "1", "--resume"]
     rng = np.random.default_rng(0)
     kills = 0
-    for _ in range(12):
+    for _ in range(15):
         p = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-        time.sleep(float(rng.uniform(2.0, 6.0)))
+        time.sleep(float(rng.uniform(0.35, 0.9)) * duration)
         if p.poll() is None:
             p.send_signal(signal.SIGKILL)
             kills += 1
@@ -196,7 +198,7 @@ def test_kill_at_random_points_then_resume_is_exact_or_refused(files, tmp_path):
             pytest.fail("a resume after kill -9 was refused")
     else:
         assert subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True).returncode == 0
-    assert kills >= 1
+    assert kills >= 3, kills
     a = [r for r in (ref / "curve.csv").read_text().splitlines()]
     b = [r for r in (out / "curve.csv").read_text().splitlines()]
     assert len(a) == len(b)
@@ -300,7 +302,7 @@ def test_divergence_stops_the_run_with_the_last_good_checkpoint(tmp_path):
     from ailo.algorithms.rl import RL
     from ailo.errors import AiloError
     from ailo.trainer import TrainConfig
-    from stages.common import run_training
+    from ailo.stages.common import run_training
     from conftest import tiny_config
 
     @register

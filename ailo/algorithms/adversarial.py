@@ -32,12 +32,13 @@ class DiscParams:
     disc_hidden: tuple = setting((128, 128, 128), "Hidden layers of the discriminator MLP (tanh).", min=1)
     gp_coef: float = setting(10.0, "Weight of the R1 gradient penalty on the real samples (gp-coef / 2 E||grad||^2).",
                              min=0.0)
-    reward_form: str = setting("gail", "Learner reward from the discriminator's logit: gail (softplus, > 0), airl "
-                                       "(the logit) or logd (log D, < 0); docs/reward-forms.md.", choices=REWARD_FORMS)
-    absorbing: bool = setting(False, "A terminal step is worth the value of an absorbing state that pays the "
-                                     "rollout's lowest reward forever (gamma / (1 - gamma) times it), so an "
-                                     "episode's end is never free nor paid (Kostrikov et al. 2019's absorbing state; "
-                                     "docs/reward-forms.md).")
+    reward_form: str = setting("airl", "Learner reward from the discriminator's logit: airl (the logit), gail "
+                                       "(softplus, > 0) or logd (log D, < 0); docs/reward-forms.md.", choices=REWARD_FORMS)
+    absorbing: bool = setting(True, "A terminal step is worth the value of an absorbing state kept forever "
+                                     "(gamma / (1 - gamma) times its reward): the rollout's lowest reward where "
+                                     "episodes end in failure (a fall), its highest where they end in success (a "
+                                     "goal), so ending an episode is never free (Kostrikov et al. 2019's absorbing "
+                                     "state; docs/reward-forms.md).")
     lr_anneal: bool = setting(True, "Decay the learning rates of the algorithm's own networks linearly to 0 over "
                                     "the run, on PPO's lr-anneal schedule: the reward stops moving when the "
                                     "learner does.")
@@ -96,13 +97,17 @@ class Adversarial(Algorithm):
 
     def reward_from(self, logit: np.ndarray, batch: Batch) -> np.ndarray:
         """``reward_form(logit)`` in the batch's ``(T, N)`` layout; with ``absorbing``, each terminal
-        step also gets ``gamma / (1 - gamma) * min(r)``: the discounted value of staying forever in
-        an absorbing state no expert visits, scored like the worst step of the rollout."""
+        step also gets ``gamma / (1 - gamma) * r_a``: the discounted value of staying forever in an
+        absorbing state. Where episodes end in failure no expert visits it, and ``r_a`` is the
+        rollout's worst reward; where they end in success the expert's episodes end there too, and
+        ``r_a`` is its best."""
         r = reward_from_logits(torch.as_tensor(logit), self.p.reward_form).numpy()
         r = r.reshape(batch.n_steps, batch.n_envs).astype(np.float64)
         if self.p.absorbing and batch.terminated.any():
             gamma = self.ctx.gamma
-            r = r + batch.terminated * (gamma / (1.0 - gamma) * float(r.min()))
+            success = self.ctx.task is not None and self.ctx.task.ends_on == "success"
+            r_a = float(r.max() if success else r.min())
+            r = r + batch.terminated * (gamma / (1.0 - gamma) * r_a)
         return r
 
 

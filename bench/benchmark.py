@@ -47,10 +47,10 @@ def run_one(job: dict) -> dict:
 
     torch.set_num_threads(1)
     out = Path(job["out"])
-    out.mkdir(parents=True, exist_ok=True)
+    out.parent.mkdir(parents=True, exist_ok=True)
     # several benchmark processes may share a runs folder: a run is done by whoever locks it first
     # (the lock goes with the process, so a killed run is free to resume)
-    lock = open(out / ".bench.lock", "w")
+    lock = open(out.parent / f".{out.name}.lock", "w")
     try:
         fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:

@@ -49,7 +49,7 @@ def test_a_run_locked_by_another_benchmark_process_is_skipped_and_a_finished_one
     out = Path(job["out"])
     out.mkdir(parents=True)
     (out / "metrics.json").write_text(json.dumps({"final_eval_normalized": 0.5}))
-    with open(out / ".bench.lock", "w") as held:
+    with open(out.parent / f".{out.name}.lock", "w") as held:
         fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
         assert "skipped" in benchmark.run_one(job)                  # nothing trained, nothing written
     assert benchmark.run_one(job) == {"final_eval_normalized": 0.5}  # the lock went with its holder

@@ -9,9 +9,8 @@ Layout (schema version 1)::
            library_versions (JSON)
 
 Reading validates everything and raises :class:`ailo.errors.AiloError` with one line that names
-the problem and the fix. Minari datasets (Farama's HDF5 layout, ``main_data.hdf5`` with one group
-per episode) are read with :func:`read_minari`: every consecutive observation pair of every
-episode becomes a transition.
+the problem and the fix. Minari datasets are read (and written) through minari's own API by
+:mod:`ailo.minari_io`; :func:`load_demos` takes either.
 """
 
 from __future__ import annotations
@@ -177,8 +176,8 @@ def read_demos(path: str | Path) -> Demos:
         missing = [k for k in ("observations", "next_observations") if k not in f]
         if missing:
             if "data" in f or any(k.startswith("episode_") for k in f):
-                raise AiloError(f"{path} looks like a Minari dataset: load it with read_minari() or pass the "
-                                f"output of `ailo collect-expert`")
+                raise AiloError(f"{path} looks like a file of a Minari dataset: pass the dataset's id or folder "
+                                f"instead (pip install 'ailo[minari]')")
             raise AiloError(f"{path} has no dataset {missing[0]!r}: {fix}")
         attrs = {k: _attr(v) for k, v in f.attrs.items()}
         lacking = [k for k in REQUIRED_ATTRS if k not in attrs]
@@ -213,42 +212,21 @@ def read_demos(path: str | Path) -> Demos:
                  typed["expert_return_std"], typed["n_rollouts"], typed["seed"], attrs=attrs, source=str(path))
 
 
-def read_minari(path: str | Path, task: str, expert_return_mean: float | None = None,
-                max_transitions: int | None = None, seed: int = 0) -> Demos:
-    """Read a Minari ``main_data.hdf5`` (one ``episode_k`` group each with ``observations``) as demos.
+def load_demos(source: str | Path, task: str | None = None, transitions: int | None = None,
+               expert_return: float | None = None, seed: int = 0) -> Demos:
+    """Demonstrations from an ailo HDF5 file, or from a Minari dataset (its id, or its folder):
+    ``transitions`` pairs subsampled from its episodes, normalized by the mean episode return unless
+    ``expert_return`` is given (:func:`ailo.minari_io.read_minari`). ``task`` checks (or, for Minari,
+    names) the task."""
+    path = Path(source)
+    if path.is_file() or (path.suffix in (".h5", ".hdf5") and not path.is_dir()):
+        if expert_return is not None or transitions is not None:
+            raise AiloError(f"{source} is an ailo demonstration file: --transitions and --expert-return apply to "
+                            f"Minari datasets only (collect-expert sets them for ailo files)")
+        d = read_demos(path)
+        if task is not None:
+            d.check_task(task)
+        return d
+    from ailo.minari_io import read_minari
 
-    Minari stores ``T + 1`` observations per episode of ``T`` steps, so the pairs
-    ``(obs[t], obs[t+1])`` never span two episodes. Without ``expert_return_mean`` the mean of
-    the episodes' summed ``rewards`` is the normalizer. ``max_transitions`` subsamples uniformly.
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise AiloError(f"Minari file {path} does not exist: pass the dataset's data/main_data.hdf5")
-    try:
-        f = h5py.File(path, "r")
-    except OSError:
-        raise AiloError(f"{path} is not a readable HDF5 file: pass the dataset's data/main_data.hdf5") from None
-    obs, nxt, rets = [], [], []
-    with f:
-        episodes = sorted((k for k in f if k.startswith("episode_")), key=lambda k: int(k.split("_")[1]))
-        if not episodes:
-            raise AiloError(f"{path} has no episode_* groups: it is not a Minari dataset")
-        for k in episodes:
-            if "observations" not in f[k]:
-                raise AiloError(f"{path}: {k} has no observations: the Minari dataset is incomplete")
-            o = np.asarray(f[k]["observations"][()], dtype=np.float32)
-            obs.append(o[:-1])
-            nxt.append(o[1:])
-            if "rewards" in f[k]:
-                rets.append(float(np.sum(f[k]["rewards"][()])))
-    o, n = np.concatenate(obs), np.concatenate(nxt)
-    if max_transitions is not None and max_transitions < len(o):
-        idx = np.sort(np.random.default_rng(seed).choice(len(o), max_transitions, replace=False))
-        o, n = o[idx], n[idx]
-    if expert_return_mean is None:
-        if not rets:
-            raise AiloError(f"{path} has no rewards to normalize by: pass expert_return_mean")
-        expert_return_mean = float(np.mean(rets))
-    spec = get_task(task)
-    return Demos(o, n, task, spec.env_id or task, "none", float(expert_return_mean),
-                 float(np.std(rets)) if rets else 0.0, len(episodes), seed, source=str(path))
+    return read_minari(source, task=task, transitions=transitions, expert_return=expert_return, seed=seed)

@@ -26,6 +26,7 @@ from ailo.config import check_field, setting, to_dict
 from ailo.demos import Demos
 from ailo.errors import AiloError
 from ailo.evaluation import Evaluator
+from ailo.tblog import write_events
 from ailo.ppo import MaxEntPPO, PPOConfig
 from ailo.rollout import collect
 from ailo.vec_env import make_vec_env
@@ -117,6 +118,8 @@ class Trainer:
         self.env_steps = 0
         self.episodes = 0
         self.wall_time = 0.0
+        self.started_at = time.time()
+        """When the run started (wall clock): the time origin of its TensorBoard events."""
         self.rows: list[dict] = []
         self.best: dict | None = None
         """The learner with the best evaluation return so far: ``{iteration, eval_return, policy, obs_norm}``.
@@ -257,6 +260,7 @@ class Trainer:
             w.writerow(r)
         with atomic_write(path) as tmp:
             tmp.write_text(buf.getvalue())
+        write_events(path.parent, self.rows, self.started_at)     # the same values, for TensorBoard
 
     def fingerprint(self) -> dict:
         """Everything that shapes the run's numbers, compared on resume: the task, l-MDP, algorithm,
@@ -280,7 +284,7 @@ class Trainer:
             "torch_gen": self.torch_gen.get_state(),
             "torch_global": torch.get_rng_state(),
             "counters": {"iteration": self.iteration, "env_steps": self.env_steps, "episodes": self.episodes,
-                         "wall_time": self.wall_time},
+                         "wall_time": self.wall_time, "started_at": self.started_at},
             "rows": self.rows,
             "best": self.best,
         }
@@ -315,6 +319,7 @@ class Trainer:
             c = state["counters"]
             self.iteration, self.env_steps = int(c["iteration"]), int(c["env_steps"])
             self.episodes, self.wall_time = int(c["episodes"]), float(c["wall_time"])
+            self.started_at = float(c.get("started_at", self.started_at))
             self.rows = [dict(r) for r in state["rows"]]
             self.best = state.get("best")
         except (KeyError, RuntimeError, ValueError, TypeError, IndexError) as e:

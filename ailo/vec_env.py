@@ -352,7 +352,7 @@ class Episodes:
     forward: np.ndarray | None
     """Summed ``reward_forward`` of each episode (None where the env does not report it)."""
     transitions: list = field(default_factory=list)
-    """With ``record``: ``{"obs", "act", "next_obs"}`` arrays of each episode."""
+    """With ``record``: ``{"obs", "act", "next_obs", "reward", "terminated"}`` arrays of each episode."""
 
 
 def run_episodes(envs: list, policy, normalize: Callable[[np.ndarray], np.ndarray], seeds: list[int],
@@ -380,7 +380,8 @@ def run_episodes(envs: list, policy, normalize: Callable[[np.ndarray], np.ndarra
         for j, i in enumerate(idx):
             o, r, term, _, info = envs[i].step(act[j])
             if record:
-                traj[i].append((obs[i].copy(), np.array(act[j], dtype=np.float64), np.asarray(o, dtype=np.float64)))
+                traj[i].append((obs[i].copy(), np.array(act[j], dtype=np.float64), np.asarray(o, dtype=np.float64),
+                                float(r), bool(term)))
             obs[i] = o
             ret[i] += r
             if "reward_forward" in info:
@@ -393,5 +394,6 @@ def run_episodes(envs: list, policy, normalize: Callable[[np.ndarray], np.ndarra
             if term or length[i] >= max_steps:
                 alive[i] = False
     transitions = [{"obs": np.array([p[0] for p in t]), "act": np.array([p[1] for p in t]).reshape(len(t), -1),
-                    "next_obs": np.array([p[2] for p in t])} for t in traj] if record else []
+                    "next_obs": np.array([p[2] for p in t]), "reward": np.array([p[3] for p in t]),
+                    "terminated": np.array([p[4] for p in t], dtype=bool)} for t in traj] if record else []
     return Episodes(ret, length, fwd if has_forward else None, transitions)

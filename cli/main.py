@@ -31,6 +31,17 @@ PPO_HELP = "Any MaxEnt PPO setting as KEY=VALUE (e.g. normalize-reward=false); r
 PARAM_HELP = ("An algorithm setting as KEY=VALUE, or ALGO.KEY=VALUE to apply it to ALGO only; repeatable; "
               "docs/algorithms/ lists them.")
 FORCE_HELP = "Write into an --out that ailo did not write, or replace another run there (only ailo's own files)."
+DEMOS_HELP = "Expert demonstrations: an ailo .h5 file, or a Minari dataset (its id or folder; pip install 'ailo[minari]')."
+
+
+def _transitions():
+    return typer.Option(None, help="Minari only: transitions to draw from the dataset's episodes [default: the "
+                                   "task's, 50; 1000 for humanoid].", show_default=False)
+
+
+def _expert_return():
+    return typer.Option(None, help="Minari only: the expert return to normalize by [default: the dataset's mean "
+                                   "episode return].", show_default=False)
 
 
 def fail(msg: str) -> None:
@@ -147,11 +158,14 @@ def collect_expert(expert: Path = typer.Option(..., help="Folder written by `ail
                    rollouts: int = typer.Option(10, help="Expert episodes to run and subsample from."),
                    seed: int = typer.Option(0, help="Seed of the episodes and the subsampling."),
                    force: bool = typer.Option(False, help="Replace an --out file that is not an ailo demonstration "
-                                                          "file.")):
-    """Run the expert in its MDP, subsample (s, s') transitions, write the HDF5 demonstrations."""
+                                                          "file (or an existing Minari dataset of that id)."),
+                   format: str = typer.Option("hdf5", help="hdf5 (ailo's file of subsampled transitions) or minari "  # noqa: A002
+                                                           "(a Minari dataset of the whole rollouts; --out is its "
+                                                           "id, e.g. ailo/hopper-expert-v0).")):
+    """Run the expert in its MDP and write its demonstrations (HDF5 transitions or a Minari dataset)."""
     from ailo.stages.collect_expert import collect_expert as stage
 
-    _print_json(stage(expert, out, transitions=transitions, rollouts=rollouts, seed=seed, force=force))
+    _print_json(stage(expert, out, transitions=transitions, rollouts=rollouts, seed=seed, force=force, format=format))
 
 
 @app.command()
@@ -173,20 +187,21 @@ def evaluate(policy: Path = typer.Option(..., help="Policy folder (OUT/policy of
 
 @app.command("pretrain-red")
 @user_errors
-def pretrain_red(demos: Path = typer.Option(..., help="Expert demonstrations (.h5)."),
+def pretrain_red(demos: str = typer.Option(..., help=DEMOS_HELP),
                  out: Path = typer.Option(..., help="Output folder for the frozen RED."),
                  epochs: Optional[int] = _red("epochs"), lr: Optional[float] = _red("lr"),
                  out_dim: Optional[int] = _red("out_dim"), folds: Optional[int] = _red("folds"),
                  ensemble: Optional[int] = _red("ensemble"), seed: Optional[int] = _red("seed"),
                  calibration: Optional[str] = _red("calibration"),
+                 transitions: Optional[int] = _transitions(), expert_return: Optional[float] = _expert_return(),
                  force: bool = typer.Option(False, help=FORCE_HELP),
                  threads: int = typer.Option(1, help="torch threads.")):
     """Pretrain RED on the expert (s, s') pairs, calibrate lambda and print the noise table."""
     from ailo.stages.pretrain_red import pretrain_red as stage
 
     _torch_threads(threads)
-    result = stage(demos, out, force=force, epochs=epochs, lr=lr, out_dim=out_dim, folds=folds, ensemble=ensemble,
-                   seed=seed, calibration=calibration)
+    result = stage(demos, out, force=force, transitions=transitions, expert_return=expert_return, epochs=epochs, lr=lr,
+                   out_dim=out_dim, folds=folds, ensemble=ensemble, seed=seed, calibration=calibration)
     _print_noise_table(result["noise_table"])
     _print_json(result)
 
@@ -206,12 +221,13 @@ def _print_noise_table(rows) -> None:
 @app.command("red-check")
 @user_errors
 def red_check(red: Path = typer.Option(..., help="Folder written by `ailo pretrain-red`."),
-              demos: Path = typer.Option(..., help="Expert demonstrations (.h5)."),
-              seed: int = typer.Option(0, help="Seed of the noise (pretrain-red's --seed gives its table).")):
+              demos: str = typer.Option(..., help=DEMOS_HELP),
+              seed: int = typer.Option(0, help="Seed of the noise (pretrain-red's --seed gives its table)."),
+              transitions: Optional[int] = _transitions(), expert_return: Optional[float] = _expert_return()):
     """Print RED's noise table (the AILO paper's Table 1): mean score for N/S in {0, 0.2, 0.5, 1, 2}."""
     from ailo.stages.pretrain_red import red_check as stage
 
-    result = stage(red, demos, seed=seed)
+    result = stage(red, demos, seed=seed, transitions=transitions, expert_return=expert_return)
     _print_noise_table(result["noise_table"])
     _print_json(result)
 
@@ -223,7 +239,8 @@ def train(algo: str = typer.Option(..., help="ailo, gaifo, vail, bco, i2l or rl 
           mismatch: str = typer.Option(..., help="The l-MDP: none, heavy[:k], light[:k], drag[:k], or a '+' "
                                                  "composition."),
           out: Path = typer.Option(..., help="Output folder."),
-          demos: Optional[Path] = typer.Option(None, help="Expert demonstrations (.h5); all but rl need them."),
+          demos: Optional[str] = typer.Option(None, help=DEMOS_HELP + " All but rl need them."),
+          transitions: Optional[int] = _transitions(), expert_return: Optional[float] = _expert_return(),
           red: Optional[Path] = typer.Option(None, help="Pretrained RED folder (ailo)."),
           steps: Optional[int] = _run("steps"), seed: Optional[int] = _run("seed"),
           n_envs: Optional[int] = _ppo("n_envs"), n_steps: Optional[int] = _ppo("n_steps"),
@@ -245,8 +262,30 @@ def train(algo: str = typer.Option(..., help="ailo, gaifo, vail, bco, i2l or rl 
     overrides = _ppo_overrides(ppo, n_envs=n_envs, n_steps=n_steps, minibatch=minibatch, epochs=epochs, lr=lr)
     _print_json(stage(algo, task, mismatch, out, demos=demos, red=red, ppo=overrides,
                       params=parse_pairs(param, "param"), resume=resume, force=force, show_progress=progress,
+                      transitions=transitions, expert_return=expert_return,
                       steps=steps, seed=seed, eval_every=eval_every, eval_episodes=eval_episodes,
                       final_eval_episodes=final_eval_episodes, checkpoint_every=checkpoint_every))
+
+
+@app.command()
+@user_errors
+def render(policy: Path = typer.Option(..., help="Policy folder (OUT/policy of a training run, or the run)."),
+           out: Path = typer.Option(..., help="Video to write: .gif (Pillow) or .mp4 (needs imageio-ffmpeg)."),
+           task: Optional[str] = typer.Option(None, help="Task [default: the policy's]."),
+           mismatch: Optional[str] = typer.Option(None, help="MDP to act in [default: the policy's]."),
+           expert: Optional[Path] = typer.Option(None, help="An expert's policy folder: its episode in its own "
+                                                            "e-MDP, side by side."),
+           seed: int = typer.Option(0, help="Seed of the (evaluation) episode."),
+           max_steps: int = typer.Option(300, help="Steps of the episode to show."),
+           frame_skip: int = typer.Option(3, help="Keep every this many steps' frame."),
+           size: int = typer.Option(160, help="Frame width and height in pixels."),
+           fps: int = typer.Option(30, help="Frames per second of the video."),
+           force: bool = typer.Option(False, help="Replace an --out file that is not a video.")):
+    """Render a policy's episode offscreen (MUJOCO_GL=egl), the return drawn on the frames."""
+    from ailo.stages.render import render as stage
+
+    _print_json(stage(policy, out, task=task, mismatch=mismatch, expert=expert, seed=seed, max_steps=max_steps,
+                      frame_skip=frame_skip, size=size, fps=fps, force=force))
 
 
 @app.command()
@@ -255,11 +294,15 @@ def report(runs: List[Path] = typer.Argument(..., help="Run folders written by `
            out: Path = typer.Option(..., help="Output folder (report.md, table.csv, runs.csv, curves)."),
            title: str = typer.Option("ailo report", help="Title of report.md."),
            force: bool = typer.Option(False, help="Write into an --out folder that is not an earlier report "
-                                                  "(only the report's own files are replaced).")):
+                                                  "(only the report's own files are replaced)."),
+           videos: bool = typer.Option(False, help="Embed a GIF per task and mismatch (AILO's lowest seed, or "
+                                                   "the first algorithm's)."),
+           expert: Optional[Path] = typer.Option(None, help="With --videos: the expert's policy folder, shown beside "
+                                                            "the learner in its e-MDP.")):
     """Tables (normalized and absolute returns, forward progress, seeds) and learning curves of runs."""
     from ailo.stages.report import report as stage
 
-    stage(runs, out, title=title, force=force)
+    stage(runs, out, title=title, force=force, videos=videos, expert=expert)
     typer.echo((Path(out) / "report.md").read_text())
 
 

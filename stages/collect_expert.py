@@ -19,6 +19,7 @@ from ailo.gridworld import DiagonalExpert, GridWorld
 from ailo.outputs import check_output_file
 from ailo.policy_io import LoadedPolicy, load_policy
 from ailo.tasks import get_task
+from ailo.vec_env import eval_env_seed
 
 
 def resolve_policy_dir(path: str | Path) -> Path:
@@ -47,13 +48,17 @@ def _is_demos(path: Path) -> bool:
 
 
 def collect_expert(expert: str | Path, out: str | Path, transitions: int | None = None, rollouts: int = 10,
-                   seed: int = 0, force: bool = False) -> dict:
-    """Write demonstrations of ``expert`` (a run/policy folder, or ``scripted:grid``) to ``out``
-    (a new file, an earlier demonstration file, or with ``force`` any file)."""
+                   seed: int = 0, force: bool = False, format: str = "hdf5") -> dict:  # noqa: A002
+    """Write demonstrations of ``expert`` (a run/policy folder, or ``scripted:grid``) to ``out``:
+    an ailo HDF5 file (a new file, an earlier demonstration file, or with ``force`` any file), or
+    with ``format="minari"`` a Minari dataset of the whole rollouts, ``out`` its id."""
     for name, value, lo in (("--transitions", transitions, 1), ("--rollouts", rollouts, 1), ("--seed", seed, 0)):
         if value is not None and value < lo:
             raise AiloError(f"{name} is {value}: it must be at least {lo}")
-    check_output_file(out, _is_demos, "an ailo demonstration file", force=force)
+    if format not in ("hdf5", "minari"):
+        raise AiloError(f"--format {format!r}: use hdf5 or minari")
+    if format == "hdf5":
+        check_output_file(out, _is_demos, "an ailo demonstration file", force=force)
     if str(expert).startswith("scripted:"):
         loaded = _scripted(str(expert))
     else:
@@ -69,6 +74,14 @@ def collect_expert(expert: str | Path, out: str | Path, transitions: int | None 
     finally:
         ev.close()
     returns, episodes = result.returns, result.episodes
+    if format == "minari":
+        from ailo.minari_io import write_minari
+
+        folder = write_minari(str(out), result.transitions, task, mismatch, algorithm_name=f"ailo expert {expert}",
+                              seeds=[eval_env_seed(seed, k) for k in range(rollouts)], force=force)
+        return {"out": str(out), "format": "minari", "folder": folder, "task": task, "mismatch": mismatch,
+                "episodes": rollouts, "steps": int(sum(len(t["act"]) for t in result.transitions)),
+                "expert_return_mean": float(np.mean(returns)), "expert_return_std": float(np.std(returns))}
     obs = np.concatenate([e[0] for e in episodes])
     nxt = np.concatenate([e[1] for e in episodes])
     if n > len(obs):

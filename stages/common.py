@@ -31,7 +31,8 @@ def _fmt(v) -> str:
 
 
 #: What a run folder holds (besides the algorithm's extra policies, e.g. ``advisor/``).
-RUN_FILES = ("policy", "best_policy", "checkpoint", "curve.csv", "metrics.json", "config.json", "diverged.json")
+RUN_FILES = ("policy", "best_policy", "checkpoint", "curve.csv", "metrics.json", "config.json", "diverged.json",
+             "events.out.tfevents.ailo")
 
 
 def run_training(cfg: TrainConfig, out: str | Path, demos=None, red=None, resume: bool = False, force: bool = False,

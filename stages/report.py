@@ -150,7 +150,8 @@ def _run_row(d: dict) -> dict:
     return row
 
 
-def report(runs: list[str | Path], out: str | Path, title: str = "ailo report", force: bool = False) -> dict:
+def report(runs: list[str | Path], out: str | Path, title: str = "ailo report", force: bool = False,
+           videos: bool = False, expert: str | Path | None = None) -> dict:
     claim_folder(out, "report", force=force)
     runs = [Path(r) for r in runs]
     if not runs:
@@ -239,7 +240,8 @@ def report(runs: list[str | Path], out: str | Path, title: str = "ailo report", 
     out = Path(out)
     with atomic_files(out) as tmp:
         write_owner(tmp, "report", ["report.md", "table.csv", "runs.csv", "summary.json", "curves",
-                                    *[f"curves_{t}_{_slug(mm)}.png" for t, mm in settings]])
+                                    *[f"curves_{t}_{_slug(mm)}.png" for t, mm in settings],
+                                    *([f"video_{t}_{_slug(mm)}.gif" for t, mm in settings] if videos else [])])
         import matplotlib
 
         matplotlib.use("Agg")
@@ -286,8 +288,20 @@ def report(runs: list[str | Path], out: str | Path, title: str = "ailo report", 
             cw.writerows(evals)
             (tmp / "curves" / f"{_slug(r['task'] + '_' + r['mismatch'] + '_' + r['row'])}_s{r['seed']}.csv").write_text(
                 cb.getvalue())
-        md += ["", *[f"![{k}]({v})" for k, v in figures.items()], "",
-               "Per-run numbers: `runs.csv`; each run's evaluations: `curves/`."]
+        md += ["", *[f"![{k}]({v})" for k, v in figures.items()]]
+        if videos:
+            from ailo.stages.render import render
+
+            for t, mm in settings:
+                cands = [a for a in algos if groups.get((t, mm, a))]
+                pick = next((a for a in cands if base[a] == "ailo"), cands[0])
+                run = sorted(groups[(t, mm, pick)], key=lambda d: d["metrics"]["seed"])[0]
+                name = f"video_{t}_{_slug(mm)}.gif"
+                info = render(Path(run["folder"]) / "policy", tmp / name, expert=expert)
+                md += ["", f"{t} ({mm}), {pick} seed {run['metrics']['seed']}: return {info['return']:.0f} in "
+                           f"{info['steps']} steps" + (f"; beside it the expert in its e-MDP ({info['expert_return']:.0f})"
+                                                        if expert else "") + ":", f"![video]({name})"]
+        md += ["", "Per-run numbers: `runs.csv`; each run's evaluations: `curves/`."]
         (tmp / "report.md").write_text("\n".join(md) + "\n")
         (tmp / "table.csv").write_text(buf.getvalue())
         (tmp / "runs.csv").write_text(run_buf.getvalue())

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ailo.algorithms import get_algorithm
-from ailo.demos import read_demos
+from ailo.demos import load_demos
 from ailo.errors import AiloError
 from ailo.red import load_red
 from ailo.trainer import TrainConfig
@@ -33,12 +33,13 @@ def scoped_params(algo: str, params: dict | None) -> dict:
 
 def train(algo: str, task: str, mismatch: str, out: str | Path, demos: str | Path | None = None,
           red: str | Path | None = None, ppo: dict | None = None, params: dict | None = None,
-          resume: bool = False, force: bool = False, show_progress: bool = True, **run) -> dict:
+          resume: bool = False, force: bool = False, show_progress: bool = True, transitions: int | None = None,
+          expert_return: float | None = None, **run) -> dict:
     """``run``: the other :class:`ailo.trainer.TrainConfig` fields (steps, seed, eval_every, ...)."""
     cls = get_algorithm(algo)
     cfg = TrainConfig(task=task, mismatch=mismatch, algo=algo, ppo=ppo_config(ppo),
                       algo_params=scoped_params(algo, params), **{k: v for k, v in run.items() if v is not None})
-    d = read_demos(demos) if demos is not None else None
+    d = load_demos(demos, task=task, transitions=transitions, expert_return=expert_return) if demos is not None else None
     r = load_red(red) if (red is not None and "red" in cls.requires) else None
     if r is not None and d is not None:
         r.check_demos(d)

@@ -210,3 +210,41 @@ def test_reward_probe_scores_the_learner_and_reference_policies_with_a_runs_rewa
         assert np.isfinite(r["reward_per_step"]) and 0 <= r["red_per_step"] <= 1
     bad = subprocess.run([*cmd, d / "expert"], cwd=d, env=env, capture_output=True, text=True, timeout=600)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr and bad.stderr.startswith("error:")
+
+
+def test_tensorboard_events_hold_the_values_of_curve_csv(pipeline):
+    from ailo.tblog import read_scalars
+
+    d, tiny = pipeline
+    run = d / "expert"
+    rows = list(csv.DictReader((run / "curve.csv").open()))
+    events = read_scalars(run / "events.out.tfevents.ailo")
+    for key in rows[0]:
+        series = [(int(r["env_steps"]), float(r[key])) for r in rows if r[key] not in ("", "nan")]
+        if not series:
+            continue
+        got = events[key]
+        assert [s for s, _ in got] == [s for s, _ in series], key
+        np.testing.assert_allclose([v for _, v in got], [v for _, v in series], rtol=1e-6, atol=1e-30, err_msg=key)
+
+
+def test_render_writes_a_gif_of_the_expected_frames_side_by_side_with_the_expert(pipeline, tmp_path):
+    from PIL import Image
+
+    d, tiny = pipeline
+    out = json.loads(ailo("render", "--policy", d / "expert", "--mismatch", "heavy", "--expert", d / "expert",
+                          "--out", tmp_path / "v.gif", "--max-steps", "12", "--frame-skip", "3", "--size", "64",
+                          cwd=tmp_path).stdout)
+    img = Image.open(tmp_path / "v.gif")
+    assert img.size == (128, 64) and out["size"] == [128, 64]
+    n = 0
+    try:
+        while True:
+            img.seek(n)
+            n += 1
+    except EOFError:
+        pass
+    expected = -(-min(out["steps"], 12) // 3)
+    assert n == out["frames"] == max(expected, -(-min(out["expert_steps"], 12) // 3))
+    p = ailo("render", "--policy", d / "expert", "--out", tmp_path / "v.avi", cwd=tmp_path, ok=False)
+    assert p.returncode == 2 and ".gif or .mp4" in p.stderr

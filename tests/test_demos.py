@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from ailo.checkpoint import load_state, save_state
-from ailo.demos import SCHEMA_VERSION, read_demos, read_minari, write_demos
+from ailo.demos import SCHEMA_VERSION, read_demos, write_demos
 from ailo.errors import AiloError
 
 
@@ -83,21 +83,6 @@ def test_task_check(tmp_path):
         d.check_task("walker")
     with pytest.raises(AiloError, match="obs_dim"):
         d.check_task("hopper", 17)
-
-
-def test_minari_layout_is_read_as_transitions(tmp_path):
-    p = tmp_path / "main_data.hdf5"
-    with h5py.File(p, "w") as f:
-        for k, T in enumerate((5, 3)):
-            g = f.create_group(f"episode_{k}")
-            g["observations"] = np.arange((T + 1) * 11, dtype=np.float64).reshape(T + 1, 11)
-            g["rewards"] = np.ones(T)
-    d = read_minari(p, "hopper")
-    assert len(d) == 8 and d.expert_return_mean == pytest.approx(4.0)
-    np.testing.assert_array_equal(d.observations[1:5], d.next_observations[0:4])   # within episode 0
-    assert d.observations[5, 0] == 0.0                                             # episode 1 starts fresh
-    with pytest.raises(AiloError, match="Minari"):
-        read_demos(p)
 
 
 def test_checkpoints_are_safe_and_validated(tmp_path):

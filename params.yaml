@@ -1,38 +1,37 @@
-# Default parameters of the DVC pipeline: a small built-in run (minutes on 2 cores).
-# The benchmarks under bench/ use larger budgets; see results/.
-seed: 0
+# The default pipeline (dvc repro): a Hopper expert, its 50 demonstration transitions, RED, then
+# AILO and GAIfO on Hopper (heavy) with the library's recipe (docs/pipeline.md: wall time, what to
+# expect). Every training setting not named here is the library default (ailo/ppo.py,
+# ailo/algorithms/*), the one recipe the benchmarks in results/ use.
 task: hopper
+workers: 2               # env processes per run: both cores of a 2-core machine
 
 expert:
-  steps: 150000          # env steps of MaxEnt PPO on the true reward (the benchmark expert used 900k)
-  n_envs: 4
-  n_steps: 512
+  seed: 0
+  steps: 400000          # the expert's return passes 3,000 by ~300k steps (results/expert_hopper)
+  n_envs: 1
+  n_steps: 2048
   minibatch: 64
   epochs: 10
   lr: 0.0003
   eval_every: 10
+  eval_episodes: 5
 
 collect:
-  transitions: 50        # paper A.2: 50 expert transitions (1000 for Humanoid)
+  transitions: 50        # the AILO paper's 50 expert transitions (1000 for Humanoid)
   rollouts: 10
+  seed: 0
 
 red:
   epochs: 3000
   ensemble: 5
+  seed: 0
 
 train:
-  algos: [ailo]
+  algos: [ailo, gaifo]
   mismatches: [heavy]
-  steps: 50000
-  n_envs: 4
-  n_steps: 512
-  minibatch: 64
-  epochs: 10
-  lr: 0.0003
-  init_alpha: 0.001      # small, fast-adapting entropy coefficient (the defaults; results/superseded/hopper_v1: why)
-  alpha_lr: 0.01
-  advisor_lr: 0.001
-  lr_anneal: true        # PPO's lr decays linearly to 0 over the run ...
-  normalize_reward: true # ... its reward is scaled by the running return std ...
-  models_lr_anneal: true # ... and so do the lrs of AILO's f_omega, D' and advisor (results/hopper_anneal)
-  eval_every: 5
+  seeds: [0]
+  steps: 1000000
+  eval_every: 20
+
+evaluate:
+  episodes: 10

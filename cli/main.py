@@ -177,12 +177,15 @@ def evaluate(policy: Path = typer.Option(..., help="Policy folder (OUT/policy of
              seed: int = typer.Option(0, help="Seed of the evaluation episodes."),
              demos: Optional[Path] = typer.Option(None, help="Demonstrations: adds the normalized return."),
              out: Optional[Path] = typer.Option(None, help="Write the JSON here too."),
+             metrics: Optional[Path] = typer.Option(None, help="Write the flat metrics (return, return_std, "
+                                                               "normalized, forward, only_survives, length) here, "
+                                                               "for `dvc metrics`."),
              force: bool = typer.Option(False, help="Replace an --out file that is not an ailo evaluation.")):
     """Mean/std return of a policy's mean action over fresh episodes (and normalized, given demos)."""
     from ailo.stages.evaluate import evaluate as stage
 
     _print_json(stage(policy, task=task, mismatch=mismatch, episodes=episodes, seed=seed, demos=demos, out=out,
-                      force=force))
+                      force=force, metrics=metrics))
 
 
 @app.command("pretrain-red")

@@ -37,6 +37,21 @@ from ailo.outputs import claim_folder, write_owner
 LAST_K = 5
 
 
+def _expand(paths: list[Path]) -> list[Path]:
+    """Run folders as given; a folder that is not a run stands for every run below it."""
+    out = []
+    for p in paths:
+        if (p / "metrics.json").is_file() or not p.is_dir():
+            out.append(p)
+            continue
+        found = sorted(m.parent for m in p.rglob("metrics.json") if (m.parent / "curve.csv").is_file())
+        if not found:
+            raise AiloError(f"{p} holds no finished training run (no metrics.json/curve.csv below it): pass folders "
+                            f"written by `ailo train`")
+        out.extend(found)
+    return out
+
+
 def _read_run(folder: Path) -> dict:
     metrics_path, curve_path = folder / "metrics.json", folder / "curve.csv"
     if not metrics_path.is_file() or not curve_path.is_file():
@@ -153,7 +168,7 @@ def _run_row(d: dict) -> dict:
 def report(runs: list[str | Path], out: str | Path, title: str = "ailo report", force: bool = False,
            videos: bool = False, expert: str | Path | None = None) -> dict:
     claim_folder(out, "report", force=force)
-    runs = [Path(r) for r in runs]
+    runs = _expand([Path(r) for r in runs])
     if not runs:
         raise AiloError("no runs given: pass the --out folders of `ailo train`")
     unique = list(dict.fromkeys(r.resolve() for r in runs))          # one run passed twice is one run

@@ -309,6 +309,29 @@ def report(runs: List[Path] = typer.Argument(..., help="Run folders written by `
     typer.echo((Path(out) / "report.md").read_text())
 
 
+@app.command()
+@user_errors
+def sweep(grid: Path = typer.Argument(..., help="Grid file (YAML): runs, steps, tasks with their demos and RED, "
+                                                "mismatches, algos, seeds; docs/cluster.md."),
+          address: Optional[str] = typer.Option(None, help="Ray cluster to join (auto, or HOST:6379) [default: a "
+                                                           "local cluster of this machine's cores]."),
+          cpus_per_run: Optional[int] = typer.Option(None, help="CPUs each run takes [default: the grid's, 1]."),
+          report: Optional[Path] = typer.Option(None, help="Write `ailo report` of the grid's runs here at the end.")):
+    """Run a grid of trainings on Ray: finished runs are skipped, killed ones resume from their checkpoint."""
+    from ailo.stages.sweep import sweep as stage
+
+    results = stage(grid, address=address, cpus_per_run=cpus_per_run, echo=lambda m: typer.echo(m, err=True))
+    failed = [r for r in results if str(r.get("status", "")).startswith("failed")]
+    if report is not None:
+        from ailo.stages.report import report as report_stage
+
+        report_stage([r["out"] for r in results if (Path(r["out"]) / "metrics.json").is_file()], report, force=True)
+    _print_json({"runs": len(results), "failed": len(failed),
+                 "by_status": {s: sum(1 for r in results if r["status"] == s) for s in {r["status"] for r in results}}})
+    if failed:
+        raise typer.Exit(1)
+
+
 def main() -> None:
     try:
         rc = app(standalone_mode=False)

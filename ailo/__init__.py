@@ -33,7 +33,7 @@ class _SourceLayout(_abc.MetaPathFinder):
 _here = _Path(__file__).resolve().parent
 if not (_here / "stages").is_dir() and (_here.parent / "stages" / "__init__.py").is_file() \
         and (_here.parent / "pyproject.toml").is_file():
-    _sys.meta_path.append(_SourceLayout(_here.parent))
+    _sys.meta_path.insert(0, _SourceLayout(_here.parent))    # ahead of an editable install of another checkout
 
 from ailo.registration import register_envs as _register_envs  # noqa: E402
 

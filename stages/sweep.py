@@ -65,7 +65,7 @@ def jobs_of(grid: dict, base: Path) -> list[dict]:
     from ailo.stages.train import scoped_params
     from ailo.trainer import TrainConfig
 
-    runs = base / str(grid.get("runs", "data/runs"))
+    runs = (base / str(grid.get("runs", "data/runs"))).resolve()
     jobs = []
     for task, files in grid["tasks"].items():
         files = files or {}
@@ -88,8 +88,8 @@ def jobs_of(grid: dict, base: Path) -> list[dict]:
                     jobs.append({"task": str(task), "mismatch": str(mm), "algo": str(algo), "seed": int(seed),
                                  "steps": cfg.steps, "eval_every": cfg.eval_every, "ppo": dict(grid.get("ppo") or {}),
                                  "params": dict(grid.get("params") or {}),
-                                 "demos": str(base / files["demos"]) if files.get("demos") else None,
-                                 "red": str(base / files["red"]) if files.get("red") else None,
+                                 "demos": str((base / files["demos"]).resolve()) if files.get("demos") else None,
+                                 "red": str((base / files["red"]).resolve()) if files.get("red") else None,
                                  "out": str(runs / str(task) / f"{algo}-{mm}-s{seed}")})
     return jobs
 

@@ -1,0 +1,23 @@
+# The AILO paper's grid: 5 tasks x heavy/drag/light x 6 algorithms x 6 seeds (540 runs of 1M steps),
+# and its Fig. 4 ablation on Walker (mass and friction ratios from 1 upward, AILO vs GAIfO).
+#   dvc repro paper/dvc.yaml                  # everything, one stage at a time
+#   dvc exp run paper/dvc.yaml --queue ...    # or queued experiments in parallel (docs/pipeline.md)
+#   ailo sweep paper/grid.yaml --address ...  # or the runs on a Ray cluster (docs/cluster.md)
+# Expert settings are starting points; results/expert_<task>/COMMAND.md records what was used.
+workers: 1
+experts:
+  - {task: hopper, steps: 1000000, n_envs: 1, n_steps: 2048, transitions: 50}
+  - {task: halfcheetah, steps: 3000000, n_envs: 1, n_steps: 2048, transitions: 50}
+  - {task: walker, steps: 3000000, n_envs: 1, n_steps: 2048, transitions: 50}
+  - {task: ant, steps: 3000000, n_envs: 1, n_steps: 2048, transitions: 50}
+  - {task: humanoid, steps: 10000000, n_envs: 4, n_steps: 512, transitions: 1000}
+mismatches: [heavy, drag, light]
+algos: [gaifo, vail, i2l, bco, ailo, rl]
+seeds: [0, 1, 2, 3, 4, 5]
+steps: 1000000
+eval_every: 20
+ablation:
+  task: walker
+  mismatches: ["heavy:1", "heavy:1.5", "heavy:2", "heavy:3", "drag:1", "drag:1.5", "drag:2", "drag:3"]
+  algos: [ailo, gaifo]
+  seeds: [0, 1]

@@ -28,12 +28,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from ailo.algorithms.adversarial import Adversarial, DiscParams, disc_metrics
+from ailo.config import setting
 from ailo.rollout import Batch
 
 
 @dataclass
 class GAIfOParams(DiscParams):
-    """Hyperparameters of GAIfO: only the discriminator's."""
+    """Hyperparameters of GAIfO: only the discriminator's. Its R1 weight was tuned on the tuning
+    seeds, as each baseline's own knob was (results/README.md)."""
+
+    gp_coef: float = setting(1.0, "Weight of the R1 gradient penalty on the expert transitions (tuned: 1 "
+                                  "against the family's 10).", min=0.0)
 
 
 class GAIfO(Adversarial):

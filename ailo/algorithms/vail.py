@@ -54,7 +54,8 @@ class VAILParams(DiscParams):
     """Hyperparameters of VAIL: the shared discriminator family plus the bottleneck."""
 
     latent_dim: int = setting(8, "Size of the bottleneck latent z.", min=1)
-    info_constraint: float = setting(0.5, "I_c: the bound on E[KL(q(z|s) || N(0, I))] in nats.", min=0.0)
+    info_constraint: float = setting(0.2, "I_c: the bound on E[KL(q(z|s) || N(0, I))] in nats (tuned: 0.2 against "
+                                          "the VDB paper's 0.5).", min=0.0)
     beta_init: float = setting(0.0, "Initial Lagrange multiplier of the information constraint.", min=0.0)
     beta_lr: float = setting(1e-5, "Dual step size on beta (V2), applied after every discriminator step.", min=0.0)
 

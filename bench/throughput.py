@@ -1,6 +1,6 @@
 """Env steps per second of ``ailo`` training vs Stable-Baselines3 PPO, same machine, same run.
 
-Two settings (issue #2): the paper-like one (1 env x 2048 steps, minibatch 64, 5 epochs; SB3 is
+Two settings: the paper-like one (1 env x 2048 steps, minibatch 64, 5 epochs; SB3 is
 update-bound there) and an env-bound one (8 envs x 256 steps, minibatch 512, 5 epochs). For each:
 SB3 PPO (MlpPolicy, separate 64-64 tanh policy and value nets, orthogonal init, lr 1e-4), our
 ``rl`` (MaxEnt PPO on the env reward) and our ``ailo`` (all five networks updated every
@@ -22,6 +22,7 @@ from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
@@ -56,13 +57,15 @@ def sb3_steps_per_s(setting: dict, steps: int, seed: int) -> float:
 
 
 def ailo_steps_per_s(setting: dict, steps: int, seed: int, algo: str, demos=None, red=None, env_workers: int = 1) -> float:
-    from ailo.ppo import PPOConfig
-    from ailo.trainer import TrainConfig, Trainer
+    from conftest import tiny_config  # the tests' one fast configuration, at this setting's sizes
 
-    cfg = TrainConfig(task="hopper", mismatch="heavy" if algo != "rl" else "none", algo=algo, steps=steps, seed=seed,
-                      eval_every=0, ppo=PPOConfig(n_envs=setting["n_envs"], n_steps=setting["n_steps"],
-                                                  minibatch=setting["minibatch"], epochs=setting["epochs"], lr=1e-4,
-                                                  env_workers=env_workers))
+    cfg = tiny_config(algo, mismatch="heavy" if algo != "rl" else "none", seed=seed,
+                      iterations=max(2, steps // (setting["n_envs"] * setting["n_steps"])),
+                      n_envs=setting["n_envs"], n_steps=setting["n_steps"],
+                      ppo={"minibatch": setting["minibatch"], "epochs": setting["epochs"], "lr": 1e-4,
+                           "env_workers": env_workers})
+    from ailo.trainer import Trainer
+
     tr = Trainer(cfg, demos=demos, red=red)
     # the final iteration evaluates; measure the loop without it
     t = time.perf_counter()
@@ -74,24 +77,6 @@ def ailo_steps_per_s(setting: dict, steps: int, seed: int, algo: str, demos=None
     return n / el
 
 
-def synthetic_demos_and_red(seed: int):
-    from ailo.demos import Demos
-    from ailo.red import REDConfig, pretrain_red
-    from ailo.tasks import make_env
-
-    rng = np.random.default_rng(seed)
-    env = make_env("hopper")
-    obs, _ = env.reset(seed=seed)
-    s, s2 = [], []
-    while len(s) < 50:
-        nxt, _, term, _, _ = env.step(rng.uniform(-0.5, 0.5, 3))
-        s.append(obs)
-        s2.append(nxt)
-        obs = env.reset()[0] if term else nxt
-    demos = Demos(np.array(s, np.float32), np.array(s2, np.float32), "hopper", "Hopper-v5", "none", 3000.0, 1.0, 1, seed)
-    return demos, pretrain_red(demos, REDConfig(epochs=300, seed=seed))
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--steps", type=int, default=40960, help="env steps per measurement")
@@ -99,7 +84,9 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("results/throughput"))
     ap.add_argument("--settings", nargs="+", default=list(SETTINGS), choices=list(SETTINGS))
     args = ap.parse_args()
-    demos, red = synthetic_demos_and_red(args.seed)
+    from conftest import synthetic_hopper  # the tests' synthetic demonstrations and RED
+
+    demos, red = synthetic_hopper(seed=args.seed)
     rows = []
     for name in args.settings:
         s = SETTINGS[name]

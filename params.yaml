@@ -7,7 +7,7 @@ workers: 2               # env processes per run: both cores of a 2-core machine
 
 expert:
   seed: 0
-  steps: 400000          # the expert's return passes 3,000 by ~300k steps (results/expert_hopper)
+  steps: 1000000         # at 400k its 10 demonstration rollouts averaged 2,775 (some fell); 1M as results/expert_hopper
   n_envs: 1
   n_steps: 2048
   minibatch: 64

@@ -31,7 +31,9 @@ import numpy as np
 from ailo.algorithms import algorithm_names
 from ailo.checkpoint import atomic_files, write_json
 from ailo.errors import AiloError
+from ailo.evaluation import only_survives
 from ailo.outputs import claim_folder, write_owner
+from ailo.tasks import get_task
 
 #: Evaluations averaged for the "last evaluations" column.
 LAST_K = 5
@@ -148,6 +150,17 @@ def _extra_names(metrics: dict) -> list[str]:
     return names
 
 
+def _standing(m: dict) -> bool | None:
+    """The run's "only survives" flag, recomputed from its final evaluation by the current rule."""
+    if m.get("final_eval_forward") is None or m.get("final_eval_return") is None:
+        return None
+    try:
+        max_steps = get_task(m["task"]).max_episode_steps
+    except AiloError:
+        max_steps = None
+    return only_survives(m["final_eval_forward"], m["final_eval_return"], m.get("final_eval_length"), max_steps)
+
+
 def _run_row(d: dict) -> dict:
     m, rows = d["metrics"], d["rows"]
     row = {"task": m["task"], "mismatch": m["mismatch"], "algo": m["algo"], "seed": m["seed"],
@@ -155,7 +168,7 @@ def _run_row(d: dict) -> dict:
            "final_normalized": m.get("final_eval_normalized"), "final_return": m.get("final_eval_return"),
            "final_return_std": m.get("final_eval_return_std"), "final_forward": m.get("final_eval_forward"),
            "final_length": m.get("final_eval_length"),
-           "standing": (bool(m["final_eval_standing"]) if m.get("final_eval_standing") is not None else None),
+           "standing": _standing(m),
            f"last{LAST_K}_normalized": _last(rows, "eval_normalized"),
            f"last{LAST_K}_return": _last(rows, "eval_return"),
            "folder": d["folder"]}
@@ -212,7 +225,8 @@ def report(runs: list[str | Path], out: str | Path, title: str = "ailo report", 
           f"`last {LAST_K}` = the mean of each run's last {LAST_K} evaluations (the final one included);",
           "`forward` = the forward-progress part of the return (Gymnasium's `reward_forward`, summed over an episode):",
           "standing still earns a locomotion task's healthy reward with no forward part;",
-          "`only survives` = seeds whose forward part is under a tenth of their return. Cells: mean ± sample std",
+          "`only survives` = seeds that last at least half the time limit with a forward part under a tenth of their"
+          " return. Cells: mean ± sample std",
           "(ddof 1) over the seeds. Runs that differ in more than the seed are separate rows, labelled with the",
           "settings that differ.", "",
           "| task | mismatch | algo | seeds | env steps | expert return | final normalized | final return | "

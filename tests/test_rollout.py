@@ -115,3 +115,35 @@ def test_parallel_vec_env_gives_the_same_rollout_and_state():
     finally:
         one.close()
         two.close()
+
+
+def test_only_survives_flags_standing_still_not_hopping_or_falling():
+    from ailo.evaluation import only_survives
+
+    assert only_survives(forward=5.0, ret=1000.0, length=1000, max_steps=1000)          # stands for the whole episode
+    assert not only_survives(forward=2300.0, ret=3300.0, length=1000, max_steps=1000)   # hops
+    assert not only_survives(forward=-3.0, ret=3.0, length=7, max_steps=1000)           # falls at once
+    assert only_survives(forward=20.0, ret=600.0, length=600, max_steps=1000)           # survives most of it in place
+    assert not only_survives(forward=None, ret=1000.0)                                  # the task reports no progress
+
+
+def test_evaluation_of_a_zero_action_hopper_is_not_flagged_as_standing():
+    """A zero-action Hopper falls within ~110-180 steps: no forward progress, and no survival either."""
+    import numpy as np
+
+    from ailo.evaluation import Evaluator
+
+    class Zero:
+        def act_np(self, obs, rng):
+            return np.zeros((len(obs), 3)), None
+
+        def applied_np(self, raw):
+            return raw
+
+    ev = Evaluator("hopper", "none", 2, seed=0)
+    try:
+        res = ev.run(Zero(), lambda o: o)
+    finally:
+        ev.close()
+    assert res.max_steps == 1000
+    assert (res.lengths < 500).all() and not res.standing

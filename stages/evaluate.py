@@ -75,9 +75,7 @@ def evaluate(policy: str | Path, task: str | None = None, mismatch: str | None =
     if out is not None:
         write_json(out, result)
     if metrics is not None:
-        flat = {"return": float(np.mean(returns)), "return_std": float(np.std(returns)),
-                "normalized": float(np.mean(returns) / expert_mean) if expert_mean else None,
-                "forward": float(np.mean(res.forward)) if res.forward is not None else None,
-                "only_survives": bool(res.standing), "length": float(np.mean(res.lengths))}
-        write_json(metrics, {k: v for k, v in flat.items() if v is not None})
+        flat = res.summary(expert_mean)     # return, return_std, length, normalized, forward, standing
+        flat["only_survives"] = bool(flat.pop("standing", 0.0))
+        write_json(metrics, flat)
     return result

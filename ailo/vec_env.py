@@ -13,6 +13,8 @@ rendering and the reward probe all use it).
 
 from __future__ import annotations
 
+import os
+import time
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -177,6 +179,25 @@ def _shared_size(layout: dict) -> int:
     return sum(-(-int(np.prod(shape)) * np.dtype(dtype).itemsize // 8) * 8 for shape, dtype in layout.values())
 
 
+#: how long a waiting process polls its pipe before it blocks. A blocked process must be woken by
+#: the kernel (on a VM, through the hypervisor), which costs more than a whole env step; polling
+#: for a moment keeps both sides awake through a rollout, and the wait between rollouts (the
+#: update) still sleeps.
+SPIN_S = 2e-3
+
+
+_yield = getattr(os, "sched_yield", lambda: None)
+
+
+def _recv_bytes(conn) -> bytes:
+    """``conn.recv_bytes()``, polling (and yielding the core) for up to :data:`SPIN_S` first."""
+    if not conn.poll(0):
+        deadline = time.perf_counter() + SPIN_S
+        while not conn.poll(0) and time.perf_counter() < deadline:
+            _yield()
+    return conn.recv_bytes()
+
+
 def _worker(conn, shm_name: str, task: str, mismatch: str, n: int, seed: int, first_index: int) -> None:
     """Subprocess loop of :class:`ParallelVecEnv`: one :class:`VecEnv` share, stepped on a one-byte
     signal with its inputs and outputs in shared memory; other commands are pickled messages."""
@@ -187,7 +208,7 @@ def _worker(conn, shm_name: str, task: str, mismatch: str, n: int, seed: int, fi
     arrays = _shared_arrays(shm.buf, _shared_layout(n, vec.observation_space.shape[0], _act_width(vec)))
     try:
         while True:
-            msg = conn.recv_bytes()
+            msg = _recv_bytes(conn)
             if msg == b"s":
                 vec.step(arrays["act"], arrays)
                 arrays["obs"][:] = vec.obs
@@ -282,7 +303,7 @@ class ParallelVecEnv:
             c.send_bytes(b"s")
         first = self.local.step(act[: self.offsets[1]])
         for c in self.conns:
-            if c.recv_bytes() != b"d":
+            if _recv_bytes(c) != b"d":
                 raise RuntimeError("env worker answered out of turn")
         next_obs = np.concatenate([first[0]] + [s["next_obs"] for s in self.shared])
         rew = np.concatenate([first[1]] + [s["rew"] for s in self.shared])

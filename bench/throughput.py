@@ -99,6 +99,7 @@ def main() -> None:
         if w > 1:
             row["ailo_rl_1proc_steps_per_s"] = ailo_steps_per_s(s, args.steps, args.seed, "rl", env_workers=1)
             row["ratio_rl_1proc_vs_sb3"] = row["ailo_rl_1proc_steps_per_s"] / sb3
+            row["ratio_rl_workers_vs_1proc"] = ours / row["ailo_rl_1proc_steps_per_s"]
         print(json.dumps(row), flush=True)
         rows.append(row)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -108,6 +109,7 @@ def main() -> None:
     lines = ["| setting | envs x steps | minibatch | env processes (ours) | SB3 PPO steps/s | ailo rl steps/s | ratio |"
              " ailo ailo steps/s | ratio |",
              "|---|---|---|---|---|---|---|---|---|"]
+    extra = []
     for r in rows:
         lines.append(f"| {r['setting']} | {r['n_envs']} x {r['n_steps']} | {r['minibatch']} | {r['env_workers']} | "
                      f"{r['sb3_ppo_steps_per_s']:.0f} | {r['ailo_rl_steps_per_s']:.0f} | {r['ratio_rl_vs_sb3']:.2f}x | "
@@ -115,6 +117,9 @@ def main() -> None:
         if "ailo_rl_1proc_steps_per_s" in r:
             lines.append(f"| {r['setting']} (ours in one process) | | | 1 | | {r['ailo_rl_1proc_steps_per_s']:.0f} | "
                          f"{r['ratio_rl_1proc_vs_sb3']:.2f}x | | |")
+            extra.append(f"- {r['setting']}: `rl` with {r['env_workers']} env processes runs "
+                         f"{r['ratio_rl_workers_vs_1proc']:.2f}x as fast as in one process.")
+    lines += [""] + extra if extra else []
     (args.out / "throughput.md").write_text(f"Command: `{meta['command']}`\n\n" + "\n".join(lines) + "\n")
     print("\n".join(lines))
 

@@ -1,3 +1,5 @@
+import time
+
 import numpy as np
 import pytest
 
@@ -112,6 +114,8 @@ def test_parallel_vec_env_gives_the_same_rollout_and_state():
         c = collect(one, pol, norm, 20, np.random.default_rng(1))
         d = collect(two, pol, norm, 20, np.random.default_rng(1))
         np.testing.assert_array_equal(c.next_obs, d.next_obs)
+        time.sleep(0.05)                               # past the polling window: the worker blocks, then wakes
+        np.testing.assert_array_equal(one.step(c.act[-1])[0], two.step(d.act[-1])[0])
     finally:
         one.close()
         two.close()

@@ -1,4 +1,5 @@
-"""Summarize an expert run for results/: metrics, curve, a learning-curve PNG and the 10-episode check.
+"""Summarize an expert run for results/: metrics, curve, a learning-curve PNG and the 10-episode check
+against the task's bar (``BARS``).
 
     python bench/expert_summary.py --run runs/expert_hopper_C --demos runs/demos_hopper.h5 \\
         --red runs/red_hopper --out results/expert_hopper
@@ -14,6 +15,10 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+#: task -> (this project's bar for an expert, the AILO paper's expert return)
+BARS = {"hopper": (3000, 3675), "halfcheetah": (4500, 6441), "walker": (3400, 4829), "ant": (3500, 5765),
+        "humanoid": (4000, 9678)}
 
 
 def main() -> None:
@@ -34,9 +39,14 @@ def main() -> None:
     (args.out / "evaluation.json").write_text(json.dumps(ev, indent=2) + "\n")
     rows = list(csv.DictReader(open(args.run / "curve.csv")))
     evals = [(int(r["env_steps"]), float(r["eval_return"])) for r in rows if r.get("eval_return")]
-    first = next((s for s, v in evals if v >= 3000), None)
-    summary = {"evaluation_of_best_policy": {k: ev[k] for k in ("return_mean", "return_std", "episodes")},
-               "first_eval_at_or_above_3000_env_steps": first,
+    task = ev["task"]
+    bar, paper = BARS[task]
+    first = next((s for s, v in evals if v >= bar), None)
+    summary = {"task": task, "bar": bar, "paper_expert_return": paper,
+               "evaluation_of_best_policy": {k: ev[k] for k in ("return_mean", "return_std", "episodes", "forward_mean")
+                                             if k in ev},
+               "meets_bar": ev["return_mean"] >= bar,
+               "first_eval_at_or_above_bar_env_steps": first,
                "best_policy_env_steps": json.loads((args.run / "best_policy" / "policy.json").read_text())
                ["state"]["meta"]["env_steps"],
                "total_env_steps": int(rows[-1]["env_steps"]), "wall_time_s": float(rows[-1]["wall_time"])}
@@ -59,10 +69,12 @@ def main() -> None:
     tr = [(int(r["env_steps"]), float(r["train_return"])) for r in rows if r["train_return"] not in ("", "nan")]
     ax.plot(*zip(*tr), alpha=0.4, label="training episodes (stochastic)")
     ax.plot(*zip(*evals), "o-", ms=3, label="evaluation (mean action, 5 episodes)")
-    ax.axhline(3000, color="k", ls=":", lw=1, label="bar: 3000")
-    ax.axhline(3675, color="r", ls=":", lw=1, label="paper's expert: 3675")
+    ax.axhline(bar, color="k", ls=":", lw=1, label=f"bar: {bar}")
+    ax.axhline(paper, color="r", ls=":", lw=1, label=f"paper's expert: {paper}")
     ax.set_xlabel("env steps")
-    ax.set_ylabel("return (Hopper-v5)")
+    from ailo.tasks import get_task
+
+    ax.set_ylabel(f"return ({get_task(task).env_id})")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()

@@ -4,7 +4,8 @@ One row per mismatch and algorithm: the final evaluation and the last-5 mean (no
 sample std over seeds, seed count), the absolute final return, its forward-progress part, how many
 seeds only survive, and the paper's figure (its Tables 3-4: mean over 6 seeds, normalized by its
 own expert). Then, per mismatch, the best baseline and whether AILO's difference to it is larger
-than the spread over seeds (the larger of the two sample stds), the only case in which it is ranked.
+than the spread over seeds (the larger of the two sample stds), the only case in which it is ranked
+(a cell with one seed has no spread and is not ranked).
 
     python bench/paper_table.py results/hopper/table.csv > results/hopper/paper_table.md
 """
@@ -32,6 +33,16 @@ PAPER = {
         "heavy": {"gaifo": 0.13, "vail": 0.34, "i2l": 0.56, "bco": 0.03, "ailo": 0.50, "rl": 0.72},
         "drag": {"gaifo": 0.50, "vail": 0.78, "i2l": 0.64, "bco": 0.04, "ailo": 0.78, "rl": 1.13},
         "light": {"gaifo": 0.86, "vail": 0.81, "i2l": 0.76, "bco": 0.04, "ailo": 0.81, "rl": 0.93},
+    },
+    "ant": {
+        "heavy": {"gaifo": 0.69, "vail": 0.55, "i2l": 0.48, "bco": 0.73, "ailo": 0.65, "rl": 1.04},
+        "drag": {"gaifo": 0.09, "vail": 0.14, "i2l": 0.17, "bco": 0.02, "ailo": 0.19, "rl": 0.83},
+        "light": {"gaifo": 0.03, "vail": 0.02, "i2l": 0.13, "bco": 0.06, "ailo": 0.02, "rl": 0.75},
+    },
+    "humanoid": {
+        "heavy": {"gaifo": 0.06, "vail": 0.06, "i2l": 0.07, "bco": 0.02, "ailo": 0.07, "rl": 0.48},
+        "drag": {"gaifo": 0.57, "vail": 0.65, "i2l": 0.33, "bco": 0.01, "ailo": 0.78, "rl": 0.71},
+        "light": {"gaifo": 0.18, "vail": 0.15, "i2l": 0.45, "bco": 0.01, "ailo": 0.26, "rl": 0.32},
     },
 }
 ORDER = ["ailo", "gaifo", "vail", "i2l", "bco", "rl"]
@@ -82,6 +93,8 @@ def main(path: str) -> None:
         spread = max(_f(a["final_normalized_std"]) or 0.0, _f(best["final_normalized_std"]) or 0.0)
         diff = am - bm
         word = "beats" if diff > spread else ("loses to" if -diff > spread else "ties with")
+        if min(int(a["seeds"]), int(best["seeds"])) < 2:
+            word = "is not ranked (one seed: no spread) against"
         verdicts.append(f"- {task} {mm}: AILO {am:.2f} {word} the best baseline, {best['algo']} {bm:.2f} "
                         f"(difference {diff:+.2f}, spread {spread:.2f}; seeds {a['seeds']} and {best['seeds']})")
     print("\n".join(out))

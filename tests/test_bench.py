@@ -53,3 +53,32 @@ def test_a_run_locked_by_another_benchmark_process_is_skipped_and_a_finished_one
         fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
         assert "skipped" in benchmark.run_one(job)                  # nothing trained, nothing written
     assert benchmark.run_one(job) == {"final_eval_normalized": 0.5}  # the lock went with its holder
+
+
+def test_grid_makes_expert_demos_red_runs_and_report_then_a_second_call_redoes_nothing(tmp_path, monkeypatch):
+    import csv
+
+    import grid
+
+    monkeypatch.setitem(grid.EXPERT_STEPS, "hopper", 2048)               # one iteration: a poor but real expert
+    monkeypatch.setattr(grid, "RED", {"epochs": 100, "ensemble": 2})
+    argv = ["hopper", "--algos", "gaifo", "--mismatches", "heavy", "--seeds", "0", "--steps", "1024",
+            "--runs", str(tmp_path / "runs"), "--report", str(tmp_path / "report"), "--workers", "1"]
+    grid.main(argv)
+    made = [tmp_path / "runs" / "experts" / "hopper" / p for p in ("expert/metrics.json", "demos.h5", "red/summary.json")]
+    run = tmp_path / "runs" / "hopper" / "gaifo-heavy-s0" / "metrics.json"
+    made.append(run)
+    assert all(p.exists() for p in made)
+    rows = list(csv.DictReader(open(tmp_path / "report" / "table.csv")))
+    assert [(r["algo"], r["mismatch"]) for r in rows] == [("gaifo", "heavy:2")]
+    stamps = [p.stat().st_mtime_ns for p in made]
+    grid.main(argv)                                                      # everything exists: nothing is redone
+    assert [p.stat().st_mtime_ns for p in made] == stamps
+
+
+def test_grid_refuses_rows_outside_the_grid():
+    import grid
+
+    with pytest.raises(SystemExit) as e:
+        grid.main(["ant", "--mismatches", "heavy"])
+    assert e.value.code == 2

@@ -18,17 +18,23 @@ import argparse
 import sys
 from pathlib import Path
 
+import yaml
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-#: The expert recipe of results/expert_<task>/ (one env x 2048 steps, like the paper's PPO table);
-#: only the budget differs between tasks.
-EXPERT_PPO = {"n_envs": 1, "n_steps": 2048, "minibatch": 64, "epochs": 10, "lr": 3e-4}
-EXPERT_STEPS = {"hopper": 1_000_000, "walker": 1_500_000, "halfcheetah": 3_000_000, "ant": 2_000_000,
-                "humanoid": 2_000_000}
+ROOT = Path(__file__).resolve().parents[1]
+#: The paper's grid (paper/params.yaml, also run by `dvc repro paper/dvc.yaml`): each task's expert
+#: settings, and the Walker ablation's mismatches. The expert's other PPO settings are fixed below.
+PAPER = yaml.safe_load((ROOT / "paper" / "params.yaml").read_text())
+EXPERTS = {e["task"]: e for e in PAPER["experts"]}
+EXPERT_PPO = {"minibatch": 64, "epochs": 10, "lr": 3e-4}
 #: RED's settings (ailo.red.REDConfig): the library's defaults
 RED: dict = {}
 ALL = ["ailo", "gaifo", "vail", "i2l", "bco", "rl"]
 MISMATCHES = ["heavy", "drag", "light"]
+#: the ablation's ratio-1 points (heavy:1 and drag:1 are the same MDP) run once, as none
+_ABLATION = list(dict.fromkeys("none" if float(m.partition(":")[2] or 0) == 1 else m
+                               for m in PAPER["ablation"]["mismatches"]))
 
 #: grid -> (task, algorithms, mismatches, seeds): the rows the project's issues ask for
 GRIDS: dict[str, tuple[str, list[str], list[str], list[int]]] = {
@@ -37,8 +43,7 @@ GRIDS: dict[str, tuple[str, list[str], list[str], list[int]]] = {
     "halfcheetah": ("halfcheetah", ["ailo", "gaifo", "i2l", "rl"], MISMATCHES, [0, 1, 2]),
     "ant": ("ant", ["ailo", "gaifo"], ["drag"], [0, 1, 2]),
     "humanoid": ("humanoid", ["ailo", "gaifo"], ["drag", "light"], [0, 1, 2]),
-    "ablation_walker": ("walker", ["ailo", "gaifo"],
-                        ["none", "heavy:1.5", "heavy:2", "heavy:3", "drag:1.5", "drag:2", "drag:3"], [0, 1]),
+    "ablation_walker": (PAPER["ablation"]["task"], PAPER["ablation"]["algos"], _ABLATION, PAPER["ablation"]["seeds"]),
 }
 
 
@@ -48,13 +53,15 @@ def prepare(task: str, root: Path) -> tuple[Path, Path]:
     from ailo.stages.pretrain_red import pretrain_red
     from ailo.stages.train_expert import train_expert
 
+    e = EXPERTS[task]
     expert, demos, red = root / "expert", root / "demos.h5", root / "red"
     if not (expert / "metrics.json").exists():
-        print(f"[{task}] expert: {EXPERT_STEPS[task]:,} env steps", flush=True)
-        train_expert(task, expert, ppo=dict(EXPERT_PPO), steps=EXPERT_STEPS[task], seed=0, eval_every=20,
-                     eval_episodes=5, resume=(expert / "checkpoint").exists(), show_progress=True)
+        print(f"[{task}] expert: {e['steps']:,} env steps", flush=True)
+        train_expert(task, expert, ppo={**EXPERT_PPO, "n_envs": e["n_envs"], "n_steps": e["n_steps"]},
+                     steps=e["steps"], seed=0, eval_every=e["eval_every"], eval_episodes=5,
+                     resume=(expert / "checkpoint").exists(), show_progress=True)
     if not demos.exists():
-        collect_expert(expert / "best_policy", demos, rollouts=10, seed=0)
+        collect_expert(expert / "best_policy", demos, transitions=e["transitions"], rollouts=10, seed=0)
     if not (red / "summary.json").exists():
         pretrain_red(demos, red, **RED)
     return demos, red

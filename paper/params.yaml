@@ -3,14 +3,14 @@
 #   dvc repro paper/dvc.yaml                  # everything, one stage at a time
 #   dvc exp run paper/dvc.yaml --queue ...    # or queued experiments in parallel (docs/pipeline.md)
 #   ailo sweep paper/grid.yaml --address ...  # or the runs on a Ray cluster (docs/cluster.md)
-# Expert settings are starting points; results/expert_<task>/COMMAND.md records what was used.
+# Expert settings: those of results/expert_<task>/ (its COMMAND.md has the measured returns).
 workers: 1
-experts:
-  - {task: hopper, steps: 1000000, n_envs: 1, n_steps: 2048, transitions: 50}
-  - {task: halfcheetah, steps: 3000000, n_envs: 1, n_steps: 2048, transitions: 50}
-  - {task: walker, steps: 3000000, n_envs: 1, n_steps: 2048, transitions: 50}
-  - {task: ant, steps: 3000000, n_envs: 1, n_steps: 2048, transitions: 50}
-  - {task: humanoid, steps: 10000000, n_envs: 4, n_steps: 512, transitions: 1000}
+experts:   # the settings of results/expert_<task>/ (minibatch 64, 10 epochs, lr 3e-4 annealed)
+  - {task: hopper, steps: 1000000, n_envs: 1, n_steps: 2048, eval_every: 10, transitions: 50}
+  - {task: halfcheetah, steps: 3000000, n_envs: 1, n_steps: 2048, eval_every: 20, transitions: 50}
+  - {task: walker, steps: 1500000, n_envs: 1, n_steps: 2048, eval_every: 20, transitions: 50}
+  - {task: ant, steps: 2000000, n_envs: 1, n_steps: 2048, eval_every: 20, transitions: 50}
+  - {task: humanoid, steps: 2000000, n_envs: 1, n_steps: 2048, eval_every: 20, transitions: 1000}
 mismatches: [heavy, drag, light]
 algos: [gaifo, vail, i2l, bco, ailo, rl]
 seeds: [0, 1, 2, 3, 4, 5]

@@ -60,7 +60,7 @@ def test_grid_makes_expert_demos_red_runs_and_report_then_a_second_call_redoes_n
 
     import grid
 
-    monkeypatch.setitem(grid.EXPERT_STEPS, "hopper", 2048)               # one iteration: a poor but real expert
+    monkeypatch.setitem(grid.EXPERTS, "hopper", {**grid.EXPERTS["hopper"], "steps": 2048})               # one iteration: a poor but real expert
     monkeypatch.setattr(grid, "RED", {"epochs": 100, "ensemble": 2})
     argv = ["hopper", "--algos", "gaifo", "--mismatches", "heavy", "--seeds", "0", "--steps", "1024",
             "--runs", str(tmp_path / "runs"), "--report", str(tmp_path / "report"), "--workers", "1"]

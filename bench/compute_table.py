@@ -1,0 +1,97 @@
+"""The compute table of results/: env steps and wall time of every committed run, from the runs'
+own curves (the ``wall_time`` and ``env_steps`` of each curve's last row), and what the AILO paper's
+full grid would take at those speeds.
+
+    python bench/compute_table.py results > results/compute.md
+
+Imitation runs are read from ``results/<grid>/curves/*.csv`` (``ailo report``'s copies), experts
+from ``results/expert_<task>/curve.csv``. The times are those measured here: one run per core,
+usually beside a second run on the other core.
+"""
+
+from __future__ import annotations
+
+import csv
+import statistics
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+TASKS = ["hopper", "halfcheetah", "walker", "ant", "humanoid"]
+ALGOS = ["ailo", "gaifo", "vail", "i2l", "bco", "rl"]
+#: the paper's grid: 5 tasks x 3 mismatches x 6 algorithms x 6 seeds, and its Walker ablation
+#: (8 points x 2 algorithms x 2 seeds)
+PAPER_RUNS_PER_TASK = 3 * 6 * 6
+ABLATION_RUNS = 32
+
+
+def _last(path: Path) -> tuple[int, float] | None:
+    rows = list(csv.DictReader(open(path)))
+    if not rows or not rows[-1].get("wall_time"):
+        return None
+    return int(float(rows[-1]["env_steps"])), float(rows[-1]["wall_time"])
+
+
+def main(root: Path) -> None:
+    runs = defaultdict(list)      # (grid, task, algo) -> [(steps, seconds)]
+    for curve in sorted(root.glob("*/curves/*.csv")):
+        parts = curve.stem.split("_")           # task_mismatch_algo[__variant...]_sSEED
+        if len(parts) < 4 or parts[0] not in TASKS:
+            continue
+        task, algo = parts[0], parts[2]
+        got = _last(curve)
+        if got:
+            runs[(curve.parent.parent.name, task, algo)].append(got)
+    experts = {}
+    for task in TASKS:
+        f = root / f"expert_{task}" / "curve.csv"
+        if f.exists() and _last(f):
+            experts[task] = _last(f)
+
+    out = ["| grid | task | algorithm | runs | env steps | wall time, total | minutes per 1M steps (median) |",
+           "|---|---|---|---|---|---|---|"]
+    per_m = defaultdict(list)     # (task, algo) -> minutes per 1M steps, every run
+    grids = defaultdict(lambda: [0, 0, 0.0])
+    for (grid, task, algo), items in sorted(runs.items()):
+        steps = sum(s for s, _ in items)
+        secs = sum(t for _, t in items)
+        mins = [t / 60 / (s / 1e6) for s, t in items]
+        per_m[(task, algo)] += mins
+        g = grids[grid]
+        g[0] += len(items)
+        g[1] += steps
+        g[2] += secs
+        out.append(f"| {grid} | {task} | {algo} | {len(items)} | {steps:,} | {secs / 3600:.2f} h | "
+                   f"{statistics.median(mins):.1f} |")
+    out += ["", "| grid | runs | env steps | wall time (sum over runs) |", "|---|---|---|---|"]
+    for grid, (n, steps, secs) in sorted(grids.items()):
+        out.append(f"| {grid} | {n} | {steps:,} | {secs / 3600:.2f} h |")
+    out += ["", "| expert | env steps | wall time |", "|---|---|---|"]
+    for task, (steps, secs) in experts.items():
+        out.append(f"| {task} | {steps:,} | {secs / 60:.1f} min |")
+
+    # the paper's grid at the measured speeds: per task, the median minutes per 1M-step run over
+    # every run measured on it (robust to runs that were paused); a task without runs is left out
+    total_min, missing = 0.0, []
+    lines = []
+    for task in TASKS:
+        m = [x for (t, _), xs in per_m.items() if t == task for x in xs]
+        if not m:
+            missing.append(task)
+            continue
+        n = PAPER_RUNS_PER_TASK + (ABLATION_RUNS if task == "walker" else 0)
+        med = statistics.median(m)
+        total_min += n * med
+        lines.append(f"| {task} | {n} | {med:.1f} | {n * med / 60:.1f} |")
+    out += ["", "The paper's grid (1M env steps per run) at these speeds, one run per core:", "",
+            "| task | runs | minutes per run | core-hours |", "|---|---|---|---|", *lines,
+            f"| all measured | | | **{total_min / 60:.1f}** |"]
+    if missing:
+        out.append(f"\nNot measured (no imitation runs committed): {', '.join(missing)}.")
+    print("\n".join(out))
+
+
+if __name__ == "__main__":
+    if len(sys.argv) != 2 or not Path(sys.argv[1]).is_dir():
+        sys.exit("usage: python bench/compute_table.py RESULTS_DIR")
+    main(Path(sys.argv[1]))

@@ -57,7 +57,9 @@ def prepare(task: str, root: Path) -> tuple[Path, Path]:
     expert, demos, red = root / "expert", root / "demos.h5", root / "red"
     if not (expert / "metrics.json").exists():
         print(f"[{task}] expert: {e['steps']:,} env steps", flush=True)
-        train_expert(task, expert, ppo={**EXPERT_PPO, "n_envs": e["n_envs"], "n_steps": e["n_steps"]},
+        ppo = {**EXPERT_PPO, "n_envs": e["n_envs"], "n_steps": e["n_steps"],
+               "target_kl": None if e["target_kl"] in (None, "none") else float(e["target_kl"])}
+        train_expert(task, expert, ppo=ppo,
                      steps=e["steps"], seed=0, eval_every=e["eval_every"], eval_episodes=5,
                      resume=(expert / "checkpoint").exists(), show_progress=True)
     if not demos.exists():

@@ -8,7 +8,7 @@ stages:
     cmd: >-
       ailo train-expert --task ${item.x.task} --out data/paper/${item.x.task}/expert --steps ${item.x.steps}
       --n-envs ${item.x.n_envs} --n-steps ${item.x.n_steps} --minibatch 64 --epochs 10 --lr 0.0003 --eval-every ${item.x.eval_every}
-      --eval-episodes 5 --ppo env-workers=${workers} --no-progress --force
+      --eval-episodes 5 --ppo env-workers=${workers} --ppo target-kl=${item.x.target_kl} --no-progress --force
     deps:
       - ailo
       - stages/train_expert.py

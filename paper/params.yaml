@@ -6,11 +6,11 @@
 # Expert settings: those of results/expert_<task>/ (its COMMAND.md has the measured returns).
 workers: 1
 experts:   # the settings of results/expert_<task>/ (minibatch 64, 10 epochs, lr 3e-4 annealed)
-  - {task: hopper, steps: 1000000, n_envs: 1, n_steps: 2048, eval_every: 10, transitions: 50}
-  - {task: halfcheetah, steps: 3000000, n_envs: 1, n_steps: 2048, eval_every: 20, transitions: 50}
-  - {task: walker, steps: 1500000, n_envs: 1, n_steps: 2048, eval_every: 20, transitions: 50}
-  - {task: ant, steps: 2000000, n_envs: 1, n_steps: 2048, eval_every: 20, transitions: 50}
-  - {task: humanoid, steps: 2000000, n_envs: 1, n_steps: 2048, eval_every: 20, transitions: 1000}
+  - {task: hopper, steps: 1000000, n_envs: 1, n_steps: 2048, eval_every: 10, target_kl: none, transitions: 50}
+  - {task: halfcheetah, steps: 3000000, n_envs: 1, n_steps: 2048, eval_every: 20, target_kl: none, transitions: 50}
+  - {task: walker, steps: 1500000, n_envs: 1, n_steps: 2048, eval_every: 20, target_kl: none, transitions: 50}
+  - {task: ant, steps: 3000000, n_envs: 1, n_steps: 2048, eval_every: 20, target_kl: 0.02, transitions: 50}
+  - {task: humanoid, steps: 3000000, n_envs: 1, n_steps: 2048, eval_every: 20, target_kl: 0.02, transitions: 1000}   # not run: a guess from Ant
 mismatches: [heavy, drag, light]
 algos: [gaifo, vail, i2l, bco, ailo, rl]
 seeds: [0, 1, 2, 3, 4, 5]

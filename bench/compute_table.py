@@ -48,7 +48,11 @@ def main(root: Path) -> None:
         if f.exists() and _last(f):
             experts[task] = _last(f)
 
-    out = ["| grid | task | algorithm | runs | env steps | wall time, total | minutes per 1M steps (median) |",
+    out = ["Command: `python bench/compute_table.py results > results/compute.md`. Wall times are the runs' own "
+           "(`wall_time` of each curve's last row), one run per core on this project's 2-core machine, usually "
+           "beside a second run; some ran beside a pipeline or a test suite too, or were paused for a "
+           "throughput measurement (the medians below are robust to those few).", "",
+           "| grid | task | algorithm | runs | env steps | wall time, total | minutes per 1M steps (median) |",
            "|---|---|---|---|---|---|---|"]
     per_m = defaultdict(list)     # (task, algo) -> minutes per 1M steps, every run
     grids = defaultdict(lambda: [0, 0, 0.0])

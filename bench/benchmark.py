@@ -42,6 +42,11 @@ def _typed(cls: type, overrides: dict) -> dict:
     return {key: getattr(built, key.replace("-", "_")) for key in overrides}
 
 
+def run_folder(runs: Path, algo: str, mismatch: str, seed: int) -> Path:
+    """Where a benchmark run of ``runs`` lives (``{algo}-{mismatch}-s{seed}``)."""
+    return Path(runs) / f"{algo}-{mismatch}-s{seed}"
+
+
 def run_one(job: dict) -> dict:
     import torch
 
@@ -132,7 +137,7 @@ def make_jobs(args: argparse.Namespace, ap: argparse.ArgumentParser) -> list[dic
     jobs = [{"algo": a, "task": args.task, "mismatch": mm, "seed": s, "steps": steps(a),
              "eval_every": args.eval_every, "demos": args.demos, "red": args.red,
              "ppo": ppo[a], "params": params[a],
-             "out": str(args.runs / f"{a}-{mm}-s{s}")}
+             "out": str(run_folder(args.runs, a, mm, s))}
             for mm in args.mismatches for a in args.algos for s in args.seeds]
     jobs.sort(key=lambda j: -j["steps"])  # longest first, so the pool ends together
     return jobs

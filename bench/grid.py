@@ -57,10 +57,8 @@ def prepare(task: str, root: Path) -> tuple[Path, Path]:
     expert, demos, red = root / "expert", root / "demos.h5", root / "red"
     if not (expert / "metrics.json").exists():
         print(f"[{task}] expert: {e['steps']:,} env steps", flush=True)
-        ppo = {**EXPERT_PPO, "n_envs": e["n_envs"], "n_steps": e["n_steps"],
-               "target_kl": None if e["target_kl"] in (None, "none") else float(e["target_kl"])}
-        train_expert(task, expert, ppo=ppo,
-                     steps=e["steps"], seed=0, eval_every=e["eval_every"], eval_episodes=5,
+        ppo = {**EXPERT_PPO, "n_envs": e["n_envs"], "n_steps": e["n_steps"], "target_kl": e["target_kl"]}
+        train_expert(task, expert, ppo=ppo, steps=e["steps"], seed=0, eval_every=e["eval_every"], eval_episodes=5,
                      resume=(expert / "checkpoint").exists(), show_progress=True)
     if not demos.exists():
         collect_expert(expert / "best_policy", demos, transitions=e["transitions"], rollouts=10, seed=0)
@@ -106,7 +104,7 @@ def main(argv: list[str] | None = None) -> None:
     # the report covers every finished run of the grid, not only this command's rows
     from ailo.stages.report import report
 
-    done = [args.runs / args.grid / f"{a}-{m}-s{s}" for m in mms for a in algos for s in seeds]
+    done = [benchmark.run_folder(args.runs / args.grid, a, m, s) for m in mms for a in algos for s in seeds]
     done = [d for d in done if (d / "metrics.json").exists()]
     out = args.report or Path("results") / args.grid
     report(done, out, title=f"{args.grid}: {task}, {len(done)} runs", force=True)

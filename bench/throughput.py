@@ -119,7 +119,8 @@ def main() -> None:
                          f"{r['ratio_rl_1proc_vs_sb3']:.2f}x | | |")
             extra.append(f"- {r['setting']}: `rl` with {r['env_workers']} env processes runs "
                          f"{r['ratio_rl_workers_vs_1proc']:.2f}x as fast as in one process.")
-    lines += [""] + extra if extra else []
+    if extra:
+        lines += ["", *extra]
     (args.out / "throughput.md").write_text(f"Command: `{meta['command']}`\n\n" + "\n".join(lines) + "\n")
     print("\n".join(lines))
 

@@ -8,7 +8,8 @@ resumes from its checkpoint, so the same command continues a stopped grid.
     python bench/grid.py ablation_walker --workers 2 --runs runs/grids
 
 Expert, demonstrations and RED go to RUNS/experts/<task>/, the imitation runs to RUNS/<grid>/, the report
-(table, curves, figures) to results/<grid>/ (``--report``). Everything not named here is the
+(table, curves, figures) to results/<grid>/ (``--report``); an ablation grid's report also gets the figure
+of final return against the mismatch ratio (bench/ablation_plot.py). Everything not named here is the
 library's default: the one recipe of ``ailo train``.
 """
 
@@ -109,6 +110,10 @@ def main(argv: list[str] | None = None) -> None:
     out = args.report or Path("results") / args.grid
     report(done, out, title=f"{args.grid}: {task}, {len(done)} runs", force=True)
     print(f"report of {len(done)} finished runs: {out}")
+    if args.grid.startswith("ablation_"):
+        import ablation_plot  # final normalized return against the mismatch ratio
+
+        ablation_plot.main([str(out / "runs.csv"), "--out", str(out)])
 
 
 if __name__ == "__main__":

@@ -82,3 +82,33 @@ def test_grid_refuses_rows_outside_the_grid():
     with pytest.raises(SystemExit) as e:
         grid.main(["ant", "--mismatches", "heavy"])
     assert e.value.code == 2
+
+
+def test_ablation_puts_each_run_on_its_sweep_with_ratio_one_on_both(tmp_path):
+    import csv
+
+    import ablation_plot
+
+    task, (a, b), seeds = ablation_plot.ABLATION["task"], ablation_plot.ABLATION["algos"][:2], ablation_plot.ABLATION["seeds"]
+    fields = ["task", "mismatch", "algo", "seed", *ablation_plot.FIELDS]
+    rows = [(task, "none", a, seeds[0], 0.8), (task, "none", a, seeds[1], 0.6), (task, "heavy:1.5", a, seeds[0], 0.5),
+            (task, "heavy:1.5", a, seeds[1], 0.3), (task, "drag:3", b, seeds[0], 0.2),
+            (task, "drag:3", b, seeds[0], 0.2),                   # the same run in two reports counts once
+            (task, "heavy:2+drag:2", a, seeds[0], 0.9),           # a composition is on neither sweep
+            ("hopper", "heavy:1.5", a, seeds[0], 0.9), (task, "heavy:1.5", "bco", seeds[0], 0.9),
+            (task, "heavy:1.5", a, 99, 0.9)]                     # another task, algorithm or seed: left out
+    path = tmp_path / "runs.csv"
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(fields)
+        for t, m, al, s, v in rows:
+            w.writerow([t, m, al, s, v, v, v * 5000, v * 4000])
+    ablation_plot.main([str(path), "--out", str(tmp_path / "out")])
+    got = {(r["sweep"], float(r["ratio"]), r["algo"]): r for r in csv.DictReader(open(tmp_path / "out" / "ablation.csv"))}
+    assert set(got) == {("heavy", 1.0, a), ("drag", 1.0, a), ("heavy", 1.5, a), ("drag", 3.0, b)}
+    assert float(got["heavy", 1.0, a]["final_normalized_mean"]) == pytest.approx(0.7)
+    assert float(got["drag", 1.0, a]["final_normalized_std"]) == pytest.approx(0.1414214, rel=1e-5)   # ddof 1
+    assert float(got["heavy", 1.5, a]["final_return_mean"]) == pytest.approx(2000)
+    assert got["drag", 3.0, b]["seeds"] == str(seeds[0]) and got["drag", 3.0, b]["final_normalized_std"] == "nan"
+    assert (tmp_path / "out" / "ablation.png").stat().st_size > 0
+    assert "| 1.5 | " + a in (tmp_path / "out" / "ablation.md").read_text()

@@ -1,0 +1,64 @@
+"""How stable each method is late in training: from the committed evaluation curves of ``ailo report``.
+
+For every (grid, task, mismatch, algorithm) with committed curves (``results/<grid>/curves/*.csv``):
+the best evaluation a run reached (peak), its final one, the drop between them, and the share of its
+evaluations after ``--after`` env steps that lie more than ``--margin`` (normalized return) below the
+best it had reached so far: 0 for a run that holds what it learned, near 1 for one that learned and
+then collapsed. Means over runs; the runs are the grid's seeds.
+
+    python bench/stability.py results --grids hopper walker > results/stability.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import statistics
+from collections import defaultdict
+from pathlib import Path
+
+
+def run_stats(path: Path, after: int, margin: float) -> dict | None:
+    rows = [r for r in csv.DictReader(path.open()) if r.get("eval_normalized")]
+    if not rows:
+        return None
+    ev = [float(r["eval_normalized"]) for r in rows]
+    steps = [int(float(r["env_steps"])) for r in rows]
+    late, best = [], float("-inf")
+    for e, s in zip(ev, steps):
+        best = max(best, e)
+        if s > after:
+            late.append(best - e > margin)
+    return {"peak": max(ev), "final": ev[-1], "drop": max(ev) - ev[-1],
+            "late_below": sum(late) / len(late) if late else float("nan")}
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("results", type=Path)
+    ap.add_argument("--grids", nargs="+", required=True, help="report folders under RESULTS")
+    ap.add_argument("--after", type=int, default=500_000, help="late = evaluations after this many env steps")
+    ap.add_argument("--margin", type=float, default=0.2, help="normalized return below the best so far")
+    args = ap.parse_args(argv)
+    groups = defaultdict(list)
+    for grid in args.grids:
+        for curve in sorted((args.results / grid / "curves").glob("*.csv")):
+            parts = curve.stem.split("_")              # task_mismatch_algo[__variant]_sSEED (ailo report's names)
+            if len(parts) < 4:
+                continue
+            got = run_stats(curve, args.after, args.margin)
+            if got:
+                groups[(grid, parts[0], parts[1], "_".join(parts[2:-1]))].append(got)
+    print(f"Command: `python bench/stability.py {args.results} --grids {' '.join(args.grids)}` "
+          f"(late = after {args.after:,} env steps; margin {args.margin}). Normalized returns; means over runs.\n")
+    print("| grid | task | mismatch | algorithm | runs | peak | final | peak - final | late evaluations "
+          f"> {args.margin} below the best so far |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for (grid, task, mm, algo), runs in sorted(groups.items()):
+        m = {k: statistics.fmean(r[k] for r in runs) for k in runs[0]}
+        print(f"| {grid} | {task} | {mm} | {algo} | {len(runs)} | {m['peak']:.2f} | {m['final']:.2f} | "
+              f"{m['drop']:.2f} | {m['late_below']:.0%} |")
+
+
+if __name__ == "__main__":
+    main()

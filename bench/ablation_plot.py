@@ -26,6 +26,7 @@ sys.path.insert(0, str(ROOT))
 ABLATION = yaml.safe_load((ROOT / "paper" / "params.yaml").read_text())["ablation"]
 #: mismatch kind -> the sweep it belongs to and the axis label
 SWEEPS = {"heavy": "mass ratio (heavy:k)", "drag": "friction/damping ratio (drag:k)"}
+NAMES = {"ailo": "AILO", "gaifo": "GAIfO"}
 FIELDS = ["final_normalized", "last5_normalized", "final_return", "final_forward"]
 
 
@@ -104,7 +105,7 @@ def main(argv: list[str] | None = None) -> None:
                 continue
             ms = [_ms(pts[k]["final_normalized"]) for k in ks]
             ax.errorbar([k[1] for k in ks], [m for m, _ in ms], yerr=[0 if s != s else s for _, s in ms],
-                        marker="o", capsize=3, label=algo.upper())
+                        marker="o", capsize=3, label=NAMES.get(algo, algo))
             for k in ks:
                 ax.scatter([k[1]] * len(pts[k]["seeds"]), pts[k]["final_normalized"], s=8, alpha=0.4, color="gray")
         ax.set_xlabel(label)

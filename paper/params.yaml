@@ -10,7 +10,7 @@ experts:   # the settings of results/expert_<task>/ (minibatch 64, 10 epochs, lr
   - {task: halfcheetah, steps: 3000000, n_envs: 1, n_steps: 2048, eval_every: 20, target_kl: none, transitions: 50}
   - {task: walker, steps: 1500000, n_envs: 1, n_steps: 2048, eval_every: 20, target_kl: none, transitions: 50}
   - {task: ant, steps: 3000000, n_envs: 1, n_steps: 2048, eval_every: 20, target_kl: 0.02, transitions: 50}
-  - {task: humanoid, steps: 3000000, n_envs: 1, n_steps: 2048, eval_every: 20, target_kl: 0.02, transitions: 1000}   # not run: a guess from Ant
+  - {task: humanoid, steps: 3000000, n_envs: 1, n_steps: 2048, eval_every: 20, target_kl: 0.02, transitions: 1000}   # the Ant settings: 7,393 in one attempt (results/expert_humanoid)
 mismatches: [heavy, drag, light]
 algos: [gaifo, vail, i2l, bco, ailo, rl]
 seeds: [0, 1, 2, 3, 4, 5]

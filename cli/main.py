@@ -293,7 +293,8 @@ def render(policy: Path = typer.Option(..., help="Policy folder (OUT/policy of a
 
 @app.command()
 @user_errors
-def report(runs: List[Path] = typer.Argument(..., help="Run folders written by `ailo train`."),
+def report(runs: List[Path] = typer.Argument(..., help="Run folders written by `ailo train`, or earlier reports "
+                                                        "(their runs are merged in)."),
            out: Path = typer.Option(..., help="Output folder (report.md, table.csv, runs.csv, curves)."),
            title: str = typer.Option("ailo report", help="Title of report.md."),
            force: bool = typer.Option(False, help="Write into an --out folder that is not an earlier report "

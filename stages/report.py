@@ -1,7 +1,10 @@
 """Stage ``report``: tables, per-run evaluation curves and learning-curve figures from training runs.
 
 Input: run folders written by ``ailo train`` (each with ``metrics.json``, ``curve.csv`` and
-``config.json``). Output folder (other files in it are left alone; each output file is replaced
+``config.json``), and earlier reports: a folder holding a report's ``runs.csv`` and ``curves/`` stands
+for the runs in it (their numbers from ``runs.csv``, their evaluations from ``curves/``, their row
+label as it was there), so reports made on several machines, or before the run folders were gone,
+merge into one. Output folder (other files in it are left alone; each output file is replaced
 atomically):
 
 * ``report.md`` and ``table.csv``: one row per task, mismatch, algorithm and variant, over its
@@ -43,7 +46,7 @@ def _expand(paths: list[Path]) -> list[Path]:
     """Run folders as given; a folder that is not a run stands for every run below it."""
     out = []
     for p in paths:
-        if (p / "metrics.json").is_file() or not p.is_dir():
+        if (p / "metrics.json").is_file() or not p.is_dir() or _is_report(p):
             out.append(p)
             continue
         found = sorted(m.parent for m in p.rglob("metrics.json") if (m.parent / "curve.csv").is_file())
@@ -52,6 +55,52 @@ def _expand(paths: list[Path]) -> list[Path]:
                             f"written by `ailo train`")
         out.extend(found)
     return out
+
+
+def _is_report(folder: Path) -> bool:
+    return (folder / "runs.csv").is_file() and (folder / "curves").is_dir() and not (folder / "metrics.json").exists()
+
+
+#: runs.csv column -> the metrics.json key it was read from (see _run_row)
+_FROM_RUNS_CSV = {"env_steps": "env_steps", "expert_return": "expert_return_mean",
+                  "final_normalized": "final_eval_normalized", "final_return": "final_eval_return",
+                  "final_return_std": "final_eval_return_std", "final_forward": "final_eval_forward",
+                  "final_length": "final_eval_length"}
+
+
+def _read_report(folder: Path) -> list[dict]:
+    """The runs of an earlier report: each as a run folder's data, with its row label kept."""
+    try:
+        rows = list(csv.DictReader(io.StringIO((folder / "runs.csv").read_text())))
+    except (UnicodeDecodeError, csv.Error) as e:
+        raise AiloError(f"{folder}/runs.csv is corrupt ({str(e).splitlines()[0][:60]}): pass the report as "
+                        f"`ailo report` wrote it, or its run folders") from None
+    runs = []
+    for r in rows:
+        missing = [k for k in ("row", "task", "mismatch", "algo", "seed", "folder") if not r.get(k)]
+        if missing:
+            raise AiloError(f"{folder}/runs.csv has a row without {missing[0]!r}: pass a report written by `ailo report`")
+        curve = folder / "curves" / f"{_slug(r['task'] + '_' + r['mismatch'] + '_' + r['row'])}_s{r['seed']}.csv"
+        if not curve.is_file():
+            raise AiloError(f"{folder}: runs.csv lists {r['row']} seed {r['seed']} on {r['task']} {r['mismatch']} "
+                            f"but {curve.name} is not in curves/: pass the whole report folder")
+        if not r["seed"].isdigit():
+            raise AiloError(f"{folder}/runs.csv has the seed {r['seed']!r}: pass a report written by `ailo report`")
+        metrics = {"task": r["task"], "mismatch": r["mismatch"], "algo": r["algo"], "seed": int(r["seed"])}
+        for col, key in _FROM_RUNS_CSV.items():
+            if _num(r.get(col)) is not None:
+                metrics[key] = int(float(r[col])) if col == "env_steps" else float(r[col])
+        for col in r:   # extra policies (AILO's advisor): <name>_normalized and <name>_return
+            name = col[:-len("_normalized")]
+            if col.endswith("_normalized") and col not in ("final_normalized", f"last{LAST_K}_normalized"):
+                for part in ("normalized", "return"):
+                    if _num(r.get(f"{name}_{part}")) is not None:
+                        metrics[f"final_{name}_{part}"] = float(r[f"{name}_{part}"])
+        label = r["row"][len(r["algo"]):].strip()
+        label = label[1:-1] if label.startswith("(") else label
+        runs.append({"folder": r["folder"], "metrics": metrics, "rows": list(csv.DictReader(curve.open())),
+                     "settings": _label_settings(label), "label": label})
+    return runs
 
 
 def _read_run(folder: Path) -> dict:
@@ -87,7 +136,9 @@ def _settings(folder: Path) -> dict:
 
 def _variants(data: list[dict]) -> dict[str, str]:
     """A label per run: the settings in which its variant differs from the other runs of its
-    (task, mismatch, algorithm); "" where all of them share one variant."""
+    (task, mismatch, algorithm); "" where all of them share one variant. A run from an earlier report
+    brings only the settings its label names there; in every other setting it counts as equal to the
+    runs beside it."""
     by_algo: dict[tuple, list[dict]] = defaultdict(list)
     for d in data:
         m = d["metrics"]
@@ -95,10 +146,18 @@ def _variants(data: list[dict]) -> dict[str, str]:
     labels = {}
     for ds in by_algo.values():
         keys = sorted({k for d in ds for k in d["settings"]})
-        differ = [k for k in keys if len({d["settings"].get(k) for d in ds}) > 1]
+        differ = [k for k in keys if len({d["settings"][k] for d in ds if k in d["settings"]}) > 1
+                  or any(k not in d["settings"] and "label" not in d for d in ds)]
         for d in ds:
             labels[d["folder"]] = ", ".join(f"{k}={d['settings'].get(k, '-')}" for k in differ)
     return labels
+
+
+def _label_settings(label: str) -> dict[str, str]:
+    """The settings a report's row label names ("ppo.lr=0.0003, advisor-lr=0.001")."""
+    import re
+
+    return dict(part.partition("=")[::2] for part in re.split(r", (?=[\w.-]+=)", label) if "=" in part)
 
 
 def _num(v) -> float | None:
@@ -185,7 +244,7 @@ def report(runs: list[str | Path], out: str | Path, title: str = "ailo report", 
     if not runs:
         raise AiloError("no runs given: pass the --out folders of `ailo train`")
     unique = list(dict.fromkeys(r.resolve() for r in runs))          # one run passed twice is one run
-    data = [_read_run(r) for r in unique]
+    data = [d for r in unique for d in (_read_report(r) if _is_report(r) else [_read_run(r)])]
     labels = _variants(data)
     groups: dict[tuple, list[dict]] = defaultdict(list)
     base: dict[str, str] = {}   # row name ("ailo" or "ailo (<differing settings>)") -> algorithm
@@ -322,9 +381,12 @@ def report(runs: list[str | Path], out: str | Path, title: str = "ailo report", 
             from ailo.stages.render import render
 
             for t, mm in settings:
-                cands = [a for a in algos if groups.get((t, mm, a))]
+                # a run from an earlier report has no policy here: only run folders are rendered
+                cands = [a for a in algos if any("label" not in d for d in groups.get((t, mm, a), []))]
+                if not cands:
+                    continue
                 pick = next((a for a in cands if base[a] == "ailo"), cands[0])
-                run = sorted(groups[(t, mm, pick)], key=lambda d: d["metrics"]["seed"])[0]
+                run = sorted((d for d in groups[(t, mm, pick)] if "label" not in d), key=lambda d: d["metrics"]["seed"])[0]
                 name = f"video_{t}_{_slug(mm)}.gif"
                 info = render(Path(run["folder"]) / "policy", tmp / name, expert=expert)
                 md += ["", f"{t} ({mm}), {pick} seed {run['metrics']['seed']}: return {info['return']:.0f} in "

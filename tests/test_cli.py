@@ -193,6 +193,44 @@ def test_report_never_averages_runs_whose_settings_differ_by_more_than_the_seed(
     assert row["algo"] == "gaifo" and row["seeds"] == 2
 
 
+def test_a_report_given_as_input_merges_its_runs_as_if_their_folders_were_given(tmp_path):
+    import shutil
+
+    from ailo.errors import AiloError
+    from ailo.stages.report import report
+
+    a = _fake_run(tmp_path / "a", 0, [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6], lr=3e-4)
+    b = _fake_run(tmp_path / "b", 1, [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0], lr=3e-4, forward=5.0)
+    c = _fake_run(tmp_path / "c", 2, [0.3, 0.2], lr=3e-4)
+    v = _fake_run(tmp_path / "v", 0, [0.9], lr=1e-4)                     # another variant: its own row
+    report([a, b, v], tmp_path / "old")
+    for x in (a, b, v):
+        shutil.rmtree(x)                                                 # the run folders are gone
+    report([tmp_path / "old", c], tmp_path / "merged")
+    direct_runs = [_fake_run(tmp_path / "d" / n, s, e, lr=lr) for n, s, e, lr in
+                   (("a", 0, [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6], 3e-4), ("c", 2, [0.3, 0.2], 3e-4), ("v", 0, [0.9], 1e-4))]
+    direct_runs.insert(1, _fake_run(tmp_path / "d" / "b", 1, [0.0] * 6 + [1.0], lr=3e-4, forward=5.0))
+    report(direct_runs, tmp_path / "direct")
+    assert (tmp_path / "merged" / "table.csv").read_text() == (tmp_path / "direct" / "table.csv").read_text()
+    merged = list(csv.DictReader((tmp_path / "merged" / "runs.csv").open()))
+    direct = list(csv.DictReader((tmp_path / "direct" / "runs.csv").open()))
+    assert [{k: x for k, x in r.items() if k != "folder"} for r in merged] == \
+           [{k: x for k, x in r.items() if k != "folder"} for r in direct]
+    assert sorted(r["folder"] for r in merged) == [str(tmp_path / n) for n in "abcv"]     # where they were run
+    assert sorted(p.name for p in (tmp_path / "merged" / "curves").iterdir()) == \
+           sorted(p.name for p in (tmp_path / "direct" / "curves").iterdir())
+    report([tmp_path / "old"], tmp_path / "reread")                      # a report alone: the same files back
+    for f in ("table.csv", "runs.csv", "curves/hopper_heavy-2_gaifo__ppo.lr_0.0003_s1.csv"):
+        assert (tmp_path / "reread" / f).read_text() == (tmp_path / "old" / f).read_text()
+    c2 = _fake_run(tmp_path / "c2", 1, [0.5], lr=3e-4)                   # seed 1 is in the old report already
+    with pytest.raises(AiloError, match="same setting and seed"):
+        report([tmp_path / "old", c2], tmp_path / "rep3")
+    (tmp_path / "old" / "curves" / "hopper_heavy-2_gaifo__ppo.lr_0.0003_s1.csv").unlink()
+    with pytest.raises(AiloError, match="not in curves/"):
+        report([tmp_path / "old"], tmp_path / "rep4")
+    assert not (tmp_path / "rep3").exists() and not (tmp_path / "rep4").exists()
+
+
 def test_reward_probe_scores_the_learner_and_reference_policies_with_a_runs_reward_nets(pipeline):
     d, tiny = pipeline
     ailo("train", "--algo", "ailo", "--task", "hopper", "--mismatch", "heavy", "--demos", d / "demos.h5",

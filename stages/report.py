@@ -98,7 +98,12 @@ def _read_report(folder: Path) -> list[dict]:
                         metrics[f"final_{name}_{part}"] = float(r[f"{name}_{part}"])
         label = r["row"][len(r["algo"]):].strip()
         label = label[1:-1] if label.startswith("(") else label
-        runs.append({"folder": r["folder"], "metrics": metrics, "rows": list(csv.DictReader(curve.open())),
+        try:
+            curve_rows = list(csv.DictReader(io.StringIO(curve.read_text())))
+        except (UnicodeDecodeError, csv.Error) as e:
+            raise AiloError(f"{folder}/curves/{curve.name} is corrupt ({str(e).splitlines()[0][:60]}): pass the "
+                            f"report as `ailo report` wrote it, or its run folders") from None
+        runs.append({"folder": r["folder"], "metrics": metrics, "rows": curve_rows,
                      "settings": _label_settings(label), "label": label})
     return runs
 

@@ -225,7 +225,11 @@ def test_a_report_given_as_input_merges_its_runs_as_if_their_folders_were_given(
     c2 = _fake_run(tmp_path / "c2", 1, [0.5], lr=3e-4)                   # seed 1 is in the old report already
     with pytest.raises(AiloError, match="same setting and seed"):
         report([tmp_path / "old", c2], tmp_path / "rep3")
-    (tmp_path / "old" / "curves" / "hopper_heavy-2_gaifo__ppo.lr_0.0003_s1.csv").unlink()
+    bad = tmp_path / "old" / "curves" / "hopper_heavy-2_gaifo__ppo.lr_0.0003_s1.csv"
+    bad.write_bytes(b"\xff\xfe\x00broken")
+    with pytest.raises(AiloError, match="corrupt"):
+        report([tmp_path / "old"], tmp_path / "rep4")
+    bad.unlink()
     with pytest.raises(AiloError, match="not in curves/"):
         report([tmp_path / "old"], tmp_path / "rep4")
     assert not (tmp_path / "rep3").exists() and not (tmp_path / "rep4").exists()

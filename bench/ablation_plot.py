@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import math
 import statistics
 import sys
 from pathlib import Path
@@ -104,7 +105,7 @@ def main(argv: list[str] | None = None) -> None:
             if not ks:
                 continue
             ms = [_ms(pts[k]["final_normalized"]) for k in ks]
-            ax.errorbar([k[1] for k in ks], [m for m, _ in ms], yerr=[0 if s != s else s for _, s in ms],
+            ax.errorbar([k[1] for k in ks], [m for m, _ in ms], yerr=[0 if math.isnan(s) else s for _, s in ms],
                         marker="o", capsize=3, label=NAMES.get(algo, algo))
             for k in ks:
                 ax.scatter([k[1]] * len(pts[k]["seeds"]), pts[k]["final_normalized"], s=8, alpha=0.4, color="gray")

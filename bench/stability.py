@@ -1,6 +1,6 @@
 """How stable each method is late in training: from the committed evaluation curves of ``ailo report``.
 
-For every (grid, task, mismatch, algorithm) with committed curves (``results/<grid>/curves/*.csv``):
+For every (grid, task, mismatch, report row) of a committed report (its ``runs.csv`` and ``curves/``):
 the best evaluation a run reached (peak), its final one, the drop between them, and the share of its
 evaluations after ``--after`` env steps that lie more than ``--margin`` (normalized return) below the
 best it had reached so far: 0 for a run that holds what it learned, near 1 for one that learned and
@@ -14,8 +14,11 @@ from __future__ import annotations
 import argparse
 import csv
 import statistics
+import sys
 from collections import defaultdict
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
 def run_stats(path: Path, after: int, margin: float) -> dict | None:
@@ -40,15 +43,14 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--after", type=int, default=500_000, help="late = evaluations after this many env steps")
     ap.add_argument("--margin", type=float, default=0.2, help="normalized return below the best so far")
     args = ap.parse_args(argv)
+    from ailo.stages.report import curve_file
+
     groups = defaultdict(list)
     for grid in args.grids:
-        for curve in sorted((args.results / grid / "curves").glob("*.csv")):
-            parts = curve.stem.split("_")              # task_mismatch_algo[__variant]_sSEED (ailo report's names)
-            if len(parts) < 4:
-                continue
-            got = run_stats(curve, args.after, args.margin)
+        for r in csv.DictReader((args.results / grid / "runs.csv").open()):
+            got = run_stats(args.results / grid / "curves" / curve_file(r), args.after, args.margin)
             if got:
-                groups[(grid, parts[0], parts[1], "_".join(parts[2:-1]))].append(got)
+                groups[(grid, r["task"], r["mismatch"], r["row"])].append(got)
     print(f"Command: `python bench/stability.py {args.results} --grids {' '.join(args.grids)}` "
           f"(late = after {args.after:,} env steps; margin {args.margin}). Normalized returns; means over runs.\n")
     print("| grid | task | mismatch | algorithm | runs | peak | final | peak - final | late evaluations "

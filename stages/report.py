@@ -26,6 +26,7 @@ import csv
 import io
 import json
 import math
+import re
 from collections import defaultdict
 from pathlib import Path
 
@@ -61,7 +62,7 @@ def _is_report(folder: Path) -> bool:
     return (folder / "runs.csv").is_file() and (folder / "curves").is_dir() and not (folder / "metrics.json").exists()
 
 
-#: runs.csv column -> the metrics.json key it was read from (see _run_row)
+#: runs.csv column -> the metrics.json key it holds (written by _run_row, read back by _read_report)
 _FROM_RUNS_CSV = {"env_steps": "env_steps", "expert_return": "expert_return_mean",
                   "final_normalized": "final_eval_normalized", "final_return": "final_eval_return",
                   "final_return_std": "final_eval_return_std", "final_forward": "final_eval_forward",
@@ -80,7 +81,7 @@ def _read_report(folder: Path) -> list[dict]:
         missing = [k for k in ("row", "task", "mismatch", "algo", "seed", "folder") if not r.get(k)]
         if missing:
             raise AiloError(f"{folder}/runs.csv has a row without {missing[0]!r}: pass a report written by `ailo report`")
-        curve = folder / "curves" / f"{_slug(r['task'] + '_' + r['mismatch'] + '_' + r['row'])}_s{r['seed']}.csv"
+        curve = folder / "curves" / curve_file(r)
         if not curve.is_file():
             raise AiloError(f"{folder}: runs.csv lists {r['row']} seed {r['seed']} on {r['task']} {r['mismatch']} "
                             f"but {curve.name} is not in curves/: pass the whole report folder")
@@ -160,8 +161,6 @@ def _variants(data: list[dict]) -> dict[str, str]:
 
 def _label_settings(label: str) -> dict[str, str]:
     """The settings a report's row label names ("ppo.lr=0.0003, advisor-lr=0.001")."""
-    import re
-
     return dict(part.partition("=")[::2] for part in re.split(r", (?=[\w.-]+=)", label) if "=" in part)
 
 
@@ -228,10 +227,7 @@ def _standing(m: dict) -> bool | None:
 def _run_row(d: dict) -> dict:
     m, rows = d["metrics"], d["rows"]
     row = {"task": m["task"], "mismatch": m["mismatch"], "algo": m["algo"], "seed": m["seed"],
-           "env_steps": m.get("env_steps"), "expert_return": m.get("expert_return_mean"),
-           "final_normalized": m.get("final_eval_normalized"), "final_return": m.get("final_eval_return"),
-           "final_return_std": m.get("final_eval_return_std"), "final_forward": m.get("final_eval_forward"),
-           "final_length": m.get("final_eval_length"),
+           **{col: m.get(key) for col, key in _FROM_RUNS_CSV.items()},
            "standing": _standing(m),
            f"last{LAST_K}_normalized": _last(rows, "eval_normalized"),
            f"last{LAST_K}_return": _last(rows, "eval_return"),
@@ -379,7 +375,7 @@ def report(runs: list[str | Path], out: str | Path, title: str = "ailo report", 
             cw = csv.DictWriter(cb, fieldnames=keys, restval="")
             cw.writeheader()
             cw.writerows(evals)
-            (tmp / "curves" / f"{_slug(r['task'] + '_' + r['mismatch'] + '_' + r['row'])}_s{r['seed']}.csv").write_text(
+            (tmp / "curves" / curve_file(r)).write_text(
                 cb.getvalue())
         md += ["", *[f"![{k}]({v})" for k, v in figures.items()]]
         if videos:
@@ -406,6 +402,12 @@ def report(runs: list[str | Path], out: str | Path, title: str = "ailo report", 
                    "per_run": run_rows, "figures": figures}
         write_json(tmp / "summary.json", summary)
     return summary
+
+
+def curve_file(run: dict) -> str:
+    """The file name of a run's evaluations in a report's ``curves/``, from its ``runs.csv`` row
+    (task, mismatch, row label, seed)."""
+    return f"{_slug(run['task'] + '_' + run['mismatch'] + '_' + run['row'])}_s{run['seed']}.csv"
 
 
 def _slug(text: str) -> str:

@@ -4,8 +4,8 @@ full grid would take at those speeds.
 
     python bench/compute_table.py results > results/compute.md
 
-Imitation runs are read from ``results/<grid>/curves/*.csv`` (``ailo report``'s copies), experts
-from ``results/expert_<task>/curve.csv``. The times are those measured here: one run per core,
+Imitation runs are read from every report under ``results/`` (its ``runs.csv`` names each run's task
+and algorithm, ``curves/`` holds its evaluations), experts from ``results/expert_<task>/curve.csv``. The times are those measured here: one run per core,
 usually beside a second run on the other core.
 """
 
@@ -16,6 +16,8 @@ import statistics
 import sys
 from collections import defaultdict
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 TASKS = ["hopper", "halfcheetah", "walker", "ant", "humanoid"]
 ALGOS = ["ailo", "gaifo", "vail", "i2l", "bco", "rl"]
@@ -33,15 +35,16 @@ def _last(path: Path) -> tuple[int, float] | None:
 
 
 def main(root: Path) -> None:
+    from ailo.stages.report import curve_file
+
     runs = defaultdict(list)      # (grid, task, algo) -> [(steps, seconds)]
-    for curve in sorted(root.glob("*/curves/*.csv")):
-        parts = curve.stem.split("_")           # task_mismatch_algo[__variant...]_sSEED
-        if len(parts) < 4 or parts[0] not in TASKS:
-            continue
-        task, algo = parts[0], parts[2]
-        got = _last(curve)
-        if got:
-            runs[(curve.parent.parent.name, task, algo)].append(got)
+    for table in sorted(root.glob("*/runs.csv")):
+        for run in csv.DictReader(table.open()):
+            if run["task"] not in TASKS:
+                continue
+            got = _last(table.parent / "curves" / curve_file(run))
+            if got:
+                runs[(table.parent.name, run["task"], run["algo"])].append(got)
     experts = {}
     for task in TASKS:
         f = root / f"expert_{task}" / "curve.csv"

@@ -9,7 +9,8 @@ resumes from its checkpoint, so the same command continues a stopped grid.
 
 Expert, demonstrations and RED go to RUNS/experts/<task>/, the imitation runs to RUNS/<grid>/, the report
 (table, curves, figures) to results/<grid>/ (``--report``); an ablation grid's report also gets the figure
-of final return against the mismatch ratio (bench/ablation_plot.py). Everything not named here is the
+of final return against the mismatch ratio (bench/ablation_plot.py). A run another grid of the same task
+has already made (the ablation's heavy:2 is the Walker grid's heavy) is linked, not run again. Everything not named here is the
 library's default: the one recipe of ``ailo train``.
 """
 
@@ -68,6 +69,38 @@ def prepare(task: str, root: Path) -> tuple[Path, Path]:
     return demos, red
 
 
+def reuse_same_runs(grid: str, runs: Path, steps: int) -> list[Path]:
+    """Link the runs of ``grid`` that another grid of the same task already has (the same algorithm,
+    seed, env steps, demonstrations and RED, and a mismatch that parses to the same MDP: the
+    ablation's ``heavy:2`` is the Walker grid's ``heavy``) so that they are not run twice. Returns
+    the links made."""
+    import json
+
+    import benchmark
+    from ailo.tasks import parse_mismatch
+
+    task, algos, mms, seeds = GRIDS[grid]
+    demos = (runs / "experts" / task / "demos.h5").resolve()
+    made = []
+    for other, (o_task, o_algos, o_mms, o_seeds) in GRIDS.items():
+        if other == grid or o_task != task:
+            continue
+        pairs = [(mm, o) for mm in mms for o in o_mms if parse_mismatch(mm, task) == parse_mismatch(o, task)]
+        for mm, o_mm in pairs:
+            for a in [a for a in algos if a in o_algos]:
+                for s in [s for s in seeds if s in o_seeds]:
+                    mine, theirs = benchmark.run_folder(runs / grid, a, mm, s), benchmark.run_folder(runs / other, a, o_mm, s)
+                    if mine.exists() or mine.is_symlink() or not (theirs / "metrics.json").exists():
+                        continue
+                    cfg = json.loads((theirs / "config.json").read_text())
+                    if cfg["train"]["steps"] != steps or Path(cfg["demos"]).resolve() != demos:
+                        continue
+                    mine.parent.mkdir(parents=True, exist_ok=True)
+                    mine.symlink_to(theirs.resolve(), target_is_directory=True)
+                    made.append(mine)
+    return made
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("grid", nargs="?", choices=list(GRIDS))
@@ -95,6 +128,8 @@ def main(argv: list[str] | None = None) -> None:
     demos, red = prepare(task, args.runs / "experts" / task)
     import benchmark
 
+    for link in reuse_same_runs(args.grid, args.runs, args.steps):
+        print(f"{link.name}: the same run as {link.resolve()} (linked, not run again)")
     bench_args = ["--task", task, "--algos", *(args.algos or algos), "--mismatches", *(args.mismatches or mms),
                   "--seeds", *map(str, args.seeds or seeds), "--steps", str(args.steps), "--demos", str(demos),
                   "--red", str(red), "--runs", str(args.runs / args.grid), "--workers", str(args.workers),

@@ -112,3 +112,58 @@ def test_ablation_puts_each_run_on_its_sweep_with_ratio_one_on_both(tmp_path):
     assert got["drag", 3.0, b]["seeds"] == str(seeds[0]) and got["drag", 3.0, b]["final_normalized_std"] == "nan"
     assert (tmp_path / "out" / "ablation.png").stat().st_size > 0
     assert "| 1.5 | " + a in (tmp_path / "out" / "ablation.md").read_text()
+
+
+def test_compute_table_sums_each_reports_runs_by_the_task_and_algorithm_runs_csv_names(tmp_path, capsys):
+    import csv
+
+    import compute_table
+    from ailo.stages.report import curve_file
+
+    def report(grid, runs):
+        folder = tmp_path / grid
+        (folder / "curves").mkdir(parents=True)
+        with (folder / "runs.csv").open("w", newline="") as fh:
+            w = csv.DictWriter(fh, ["row", "algo", "task", "mismatch", "seed"])
+            w.writeheader()
+            for row, algo, task, mm, seed, steps, secs in runs:
+                run = {"row": row, "algo": algo, "task": task, "mismatch": mm, "seed": seed}
+                w.writerow(run)
+                (folder / "curves" / curve_file(run)).write_text(
+                    f"env_steps,wall_time\n1000,1.0\n{steps},{secs}\n")
+
+    # a row label that is not the algorithm (an ablation variant) still counts under its algorithm
+    report("g1", [("ailo", "ailo", "hopper", "heavy:2", 0, 1_000_000, 360.0),
+                  ("ailo (frozen advisor)", "ailo", "hopper", "heavy:2", 0, 1_000_000, 480.0),
+                  ("gaifo", "gaifo", "walker", "drag:2", 1, 500_000, 300.0)])
+    compute_table.main(tmp_path)
+    out = capsys.readouterr().out
+    assert "| g1 | hopper | ailo | 2 | 2,000,000 | 0.23 h | 7.0 |" in out     # median of 6 and 8 min per 1M
+    assert "| g1 | walker | gaifo | 1 | 500,000 | 0.08 h | 10.0 |" in out
+    assert "| g1 | 3 | 2,500,000 | 0.32 h |" in out
+
+
+def test_grid_links_the_ablation_points_another_grid_already_ran_instead_of_running_them_again(tmp_path):
+    import json
+
+    import grid
+
+    runs = tmp_path / "runs"
+    demos = runs / "experts" / "walker" / "demos.h5"
+
+    def done(mm, algo, seed, steps=1_000_000, demos=demos):
+        d = benchmark.run_folder(runs / "walker", algo, mm, seed)
+        d.mkdir(parents=True)
+        (d / "config.json").write_text(json.dumps({"train": {"steps": steps}, "demos": str(demos)}))
+        (d / "metrics.json").write_text("{}")
+        return d
+
+    heavy = done("heavy", "ailo", 0)
+    done("drag", "gaifo", 1, steps=500_000)                  # another budget: not the same run
+    done("drag", "ailo", 1, demos=tmp_path / "other.h5")     # other demonstrations: not the same run
+    done("light", "ailo", 0)                                 # light:0.5 is on no ablation sweep
+    made = grid.reuse_same_runs("ablation_walker", runs, 1_000_000)
+    assert made == [benchmark.run_folder(runs / "ablation_walker", "ailo", "heavy:2", 0)]
+    assert made[0].resolve() == heavy.resolve() and (made[0] / "metrics.json").exists()
+    assert grid.reuse_same_runs("ablation_walker", runs, 1_000_000) == []      # already linked
+    assert sorted(p.name for p in (runs / "ablation_walker").iterdir()) == ["ailo-heavy:2-s0"]

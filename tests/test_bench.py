@@ -167,3 +167,17 @@ def test_grid_links_the_ablation_points_another_grid_already_ran_instead_of_runn
     assert made[0].resolve() == heavy.resolve() and (made[0] / "metrics.json").exists()
     assert grid.reuse_same_runs("ablation_walker", runs, 1_000_000) == []      # already linked
     assert sorted(p.name for p in (runs / "ablation_walker").iterdir()) == ["ailo-heavy:2-s0"]
+
+
+def test_stability_counts_late_falls_below_the_best_so_far_and_averages_late_training_episodes(tmp_path):
+    import stability
+
+    curve = tmp_path / "c.csv"
+    rows = [(100, 0.2, 0.1), (200, 0.9, 0.5), (300, 0.8, float("nan")), (400, 0.5, 0.3), (500, 0.95, 0.7)]
+    curve.write_text("env_steps,eval_normalized,train_normalized\n" + "".join(f"{s},{e},{t}\n" for s, e, t in rows)
+                     + "550,,0.9\n")                            # an iteration without an evaluation: not counted
+    got = stability.run_stats(curve, after=250, margin=0.2)
+    assert got["peak"] == 0.95 and got["final"] == 0.95 and got["drop"] == 0
+    assert got["late_below"] == pytest.approx(1 / 3)            # 0.5 is 0.4 below 0.9; 0.8 is not
+    assert got["late_eval"] == pytest.approx((0.8 + 0.5 + 0.95) / 3)
+    assert got["late_train"] == pytest.approx((0.3 + 0.7) / 2)  # the nan (no episode ended) left out

@@ -5,8 +5,8 @@ full grid would take at those speeds.
     python bench/compute_table.py results > results/compute.md
 
 Imitation runs are read from every report under ``results/`` (its ``runs.csv`` names each run's task
-and algorithm, ``curves/`` holds its evaluations), experts from ``results/expert_<task>/curve.csv``. The times are those measured here: one run per core,
-usually beside a second run on the other core.
+and algorithm, ``curves/`` holds its evaluations), experts from ``results/expert_<task>/curve.csv``.
+The times are those measured here: one run per core, usually beside a second run on the other core.
 """
 
 from __future__ import annotations

@@ -9,9 +9,9 @@ resumes from its checkpoint, so the same command continues a stopped grid.
 
 Expert, demonstrations and RED go to RUNS/experts/<task>/, the imitation runs to RUNS/<grid>/, the report
 (table, curves, figures) to results/<grid>/ (``--report``); an ablation grid's report also gets the figure
-of final return against the mismatch ratio (bench/ablation_plot.py). A run another grid of the same task
-has already made (the ablation's heavy:2 is the Walker grid's heavy) is linked, not run again. Everything not named here is the
-library's default: the one recipe of ``ailo train``.
+of final return against the mismatch ratio (bench/ablation_plot.py). A run another grid of the same
+task has already made (the ablation's heavy:2 is the Walker grid's heavy) is linked, not run again.
+Everything not named here is the library's default: the one recipe of ``ailo train``.
 """
 
 from __future__ import annotations
@@ -80,7 +80,7 @@ def reuse_same_runs(grid: str, runs: Path, steps: int) -> list[Path]:
     from ailo.tasks import parse_mismatch
 
     task, algos, mms, seeds = GRIDS[grid]
-    demos = (runs / "experts" / task / "demos.h5").resolve()
+    demos, red = (runs / "experts" / task / "demos.h5").resolve(), (runs / "experts" / task / "red").resolve()
     made = []
     for other, (o_task, o_algos, o_mms, o_seeds) in GRIDS.items():
         if other == grid or o_task != task:
@@ -93,7 +93,8 @@ def reuse_same_runs(grid: str, runs: Path, steps: int) -> list[Path]:
                     if mine.exists() or mine.is_symlink() or not (theirs / "metrics.json").exists():
                         continue
                     cfg = json.loads((theirs / "config.json").read_text())
-                    if cfg["train"]["steps"] != steps or Path(cfg["demos"]).resolve() != demos:
+                    same_data = Path(cfg["demos"]).resolve() == demos and Path(cfg.get("red") or "").resolve() == red
+                    if cfg["train"]["steps"] != steps or not same_data:
                         continue
                     mine.parent.mkdir(parents=True, exist_ok=True)
                     mine.symlink_to(theirs.resolve(), target_is_directory=True)

@@ -151,16 +151,18 @@ def test_grid_links_the_ablation_points_another_grid_already_ran_instead_of_runn
     runs = tmp_path / "runs"
     demos = runs / "experts" / "walker" / "demos.h5"
 
-    def done(mm, algo, seed, steps=1_000_000, demos=demos):
+    def done(mm, algo, seed, steps=1_000_000, demos=demos, red=runs / "experts" / "walker" / "red"):
         d = benchmark.run_folder(runs / "walker", algo, mm, seed)
         d.mkdir(parents=True)
-        (d / "config.json").write_text(json.dumps({"train": {"steps": steps}, "demos": str(demos)}))
+        (d / "config.json").write_text(json.dumps({"train": {"steps": steps}, "demos": str(demos),
+                                                    "red": str(red)}))
         (d / "metrics.json").write_text("{}")
         return d
 
     heavy = done("heavy", "ailo", 0)
     done("drag", "gaifo", 1, steps=500_000)                  # another budget: not the same run
     done("drag", "ailo", 1, demos=tmp_path / "other.h5")     # other demonstrations: not the same run
+    done("drag", "ailo", 0, red=tmp_path / "other_red")      # another RED: not the same run
     done("light", "ailo", 0)                                 # light:0.5 is on no ablation sweep
     made = grid.reuse_same_runs("ablation_walker", runs, 1_000_000)
     assert made == [benchmark.run_folder(runs / "ablation_walker", "ailo", "heavy:2", 0)]

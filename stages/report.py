@@ -69,13 +69,18 @@ _FROM_RUNS_CSV = {"env_steps": "env_steps", "expert_return": "expert_return_mean
                   "final_length": "final_eval_length"}
 
 
+def _report_csv(folder: Path, name: str) -> list[dict]:
+    """The rows of ``folder/name``, a CSV file of an earlier report; one line if it is corrupt."""
+    try:
+        return list(csv.DictReader(io.StringIO((folder / name).read_text())))
+    except (UnicodeDecodeError, csv.Error) as e:
+        raise AiloError(f"{folder}/{name} is corrupt ({str(e).splitlines()[0][:60]}): pass the report as "
+                        f"`ailo report` wrote it, or its run folders") from None
+
+
 def _read_report(folder: Path) -> list[dict]:
     """The runs of an earlier report: each as a run folder's data, with its row label kept."""
-    try:
-        rows = list(csv.DictReader(io.StringIO((folder / "runs.csv").read_text())))
-    except (UnicodeDecodeError, csv.Error) as e:
-        raise AiloError(f"{folder}/runs.csv is corrupt ({str(e).splitlines()[0][:60]}): pass the report as "
-                        f"`ailo report` wrote it, or its run folders") from None
+    rows = _report_csv(folder, "runs.csv")
     runs = []
     for r in rows:
         missing = [k for k in ("row", "task", "mismatch", "algo", "seed", "folder") if not r.get(k)]
@@ -99,12 +104,7 @@ def _read_report(folder: Path) -> list[dict]:
                         metrics[f"final_{name}_{part}"] = float(r[f"{name}_{part}"])
         label = r["row"][len(r["algo"]):].strip()
         label = label[1:-1] if label.startswith("(") else label
-        try:
-            curve_rows = list(csv.DictReader(io.StringIO(curve.read_text())))
-        except (UnicodeDecodeError, csv.Error) as e:
-            raise AiloError(f"{folder}/curves/{curve.name} is corrupt ({str(e).splitlines()[0][:60]}): pass the "
-                            f"report as `ailo report` wrote it, or its run folders") from None
-        runs.append({"folder": r["folder"], "metrics": metrics, "rows": curve_rows,
+        runs.append({"folder": r["folder"], "metrics": metrics, "rows": _report_csv(folder, f"curves/{curve.name}"),
                      "settings": _label_settings(label), "label": label})
     return runs
 
@@ -383,11 +383,12 @@ def report(runs: list[str | Path], out: str | Path, title: str = "ailo report", 
 
             for t, mm in settings:
                 # a run from an earlier report has no policy here: only run folders are rendered
-                cands = [a for a in algos if any("label" not in d for d in groups.get((t, mm, a), []))]
+                own = {a: [d for d in groups.get((t, mm, a), []) if "label" not in d] for a in algos}
+                cands = [a for a in algos if own[a]]
                 if not cands:
                     continue
                 pick = next((a for a in cands if base[a] == "ailo"), cands[0])
-                run = sorted((d for d in groups[(t, mm, pick)] if "label" not in d), key=lambda d: d["metrics"]["seed"])[0]
+                run = min(own[pick], key=lambda d: d["metrics"]["seed"])
                 name = f"video_{t}_{_slug(mm)}.gif"
                 info = render(Path(run["folder"]) / "policy", tmp / name, expert=expert)
                 md += ["", f"{t} ({mm}), {pick} seed {run['metrics']['seed']}: return {info['return']:.0f} in "

@@ -35,14 +35,14 @@ def _last(path: Path) -> tuple[int, float] | None:
 
 
 def main(root: Path) -> None:
-    from ailo.stages.report import curve_file
+    from ailo.stages.report import report_curves
 
     runs = defaultdict(list)      # (grid, task, algo) -> [(steps, seconds)]
     for table in sorted(root.glob("*/runs.csv")):
-        for run in csv.DictReader(table.open()):
+        for run, curve in report_curves(table.parent):
             if run["task"] not in TASKS:
                 continue
-            got = _last(table.parent / "curves" / curve_file(run))
+            got = _last(curve)
             if got:
                 runs[(table.parent.name, run["task"], run["algo"])].append(got)
     experts = {}

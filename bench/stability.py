@@ -52,12 +52,12 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--after", type=int, default=500_000, help="late = evaluations after this many env steps")
     ap.add_argument("--margin", type=float, default=0.2, help="normalized return below the best so far")
     args = ap.parse_args(argv)
-    from ailo.stages.report import curve_file
+    from ailo.stages.report import report_curves
 
     groups = defaultdict(list)
     for grid in args.grids:
-        for r in csv.DictReader((args.results / grid / "runs.csv").open()):
-            got = run_stats(args.results / grid / "curves" / curve_file(r), args.after, args.margin)
+        for r, curve in report_curves(args.results / grid):
+            got = run_stats(curve, args.after, args.margin)
             if got:
                 groups[(grid, r["task"], r["mismatch"], r["row"])].append(got)
     print(f"Command: `python bench/stability.py {args.results} --grids {' '.join(args.grids)}` "

@@ -411,6 +411,13 @@ def curve_file(run: dict) -> str:
     return f"{_slug(run['task'] + '_' + run['mismatch'] + '_' + run['row'])}_s{run['seed']}.csv"
 
 
+def report_curves(folder: str | Path) -> list[tuple[dict, Path]]:
+    """Each ``runs.csv`` row of a report folder written by :func:`report`, with the path of its
+    evaluation curve in ``curves/``: what a script reading committed results iterates over."""
+    folder = Path(folder)
+    return [(r, folder / "curves" / curve_file(r)) for r in _report_csv(folder, "runs.csv")]
+
+
 def _slug(text: str) -> str:
     keep = []
     for ch in text:

@@ -183,3 +183,31 @@ def test_stability_counts_late_falls_below_the_best_so_far_and_averages_late_tra
     assert got["late_below"] == pytest.approx(1 / 3)            # 0.5 is 0.4 below 0.9; 0.8 is not
     assert got["late_eval"] == pytest.approx((0.8 + 0.5 + 0.95) / 3)
     assert got["late_train"] == pytest.approx((0.3 + 0.7) / 2)  # the nan (no episode ended) left out
+
+
+def test_signals_plot_draws_the_chosen_columns_of_a_report_and_refuses_a_column_the_curves_lack(tmp_path):
+    import csv
+
+    import signals_plot
+    from ailo.stages.report import curve_file
+
+    folder = tmp_path / "rep"
+    (folder / "curves").mkdir(parents=True)
+    run = {"row": "gaifo", "algo": "gaifo", "task": "humanoid", "mismatch": "drag:2", "seed": 0}
+    with (folder / "runs.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, list(run))
+        w.writeheader()
+        w.writerow(run)
+    (folder / "curves" / curve_file(run)).write_text(
+        "env_steps,alpha,eval_normalized\n100,0.0001,\n200,0.5,0.1\n300,nan,0.2\n")
+    assert signals_plot.series(folder / "curves" / curve_file(run), "eval_normalized") == ([200.0, 300.0], [0.1, 0.2])
+    assert signals_plot.series(folder / "curves" / curve_file(run), "alpha") == ([100.0, 200.0], [0.0001, 0.5])
+    out = tmp_path / "fig.png"
+    signals_plot.main([str(folder), "--columns", "eval_normalized", "alpha", "--log", "alpha", "--out", str(out)])
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    for bad in (["--columns", "nope"], ["--columns", "alpha", "--mismatch", "light:0.5"],
+                ["--columns", "alpha", "--log", "eval_normalized"]):
+        with pytest.raises(SystemExit) as e:
+            signals_plot.main([str(folder), *bad, "--out", str(tmp_path / "other.png")])
+        assert e.value.code == 2
+    assert not (tmp_path / "other.png").exists()

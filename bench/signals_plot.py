@@ -1,0 +1,87 @@
+"""Training signals of a committed report's runs, one panel per curve column, against env steps.
+
+Reads the report's ``runs.csv`` and ``curves/`` (what ``ailo report`` writes), so it works on any
+committed result. Each panel shows one column of ``curve.csv`` (docs/ppo.md and docs/algorithms/
+say what the columns mean), one line per run; ``--log`` puts a column on a log scale (alpha spans decades).
+
+    python bench/signals_plot.py results/humanoid --columns eval_normalized train_length alpha \\
+        --log alpha --out results/humanoid/signals_drag.png --mismatch drag:2
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+
+def series(path: Path, column: str) -> tuple[list[float], list[float]]:
+    """``(env_steps, values)`` of ``column`` over the rows of one curve where it is set and finite."""
+    xs, ys = [], []
+    for r in csv.DictReader(path.open()):
+        v = r.get(column)
+        if v in (None, ""):
+            continue
+        v = float(v)
+        if math.isfinite(v):
+            xs.append(float(r["env_steps"]))
+            ys.append(v)
+    return xs, ys
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("report", type=Path, help="a folder written by `ailo report` (runs.csv, curves/)")
+    ap.add_argument("--columns", nargs="+", required=True, help="curve.csv columns, one panel each")
+    ap.add_argument("--log", nargs="*", default=[], help="columns to draw on a log scale")
+    ap.add_argument("--mismatch", help="only the runs of this mismatch (as runs.csv spells it, e.g. drag:2)")
+    ap.add_argument("--out", type=Path, required=True, help="the figure (.png)")
+    args = ap.parse_args(argv)
+    from ailo.stages.report import report_curves
+
+    runs_csv = args.report / "runs.csv"
+    if not runs_csv.is_file():
+        ap.error(f"{runs_csv} does not exist: pass a folder written by `ailo report`")
+    curves = [(r, c) for r, c in report_curves(args.report) if args.mismatch in (None, r["mismatch"])]
+    if not curves:
+        ap.error(f"no run of mismatch {args.mismatch!r} in {runs_csv}: use one of its mismatch column's values")
+    if unknown := sorted(set(args.log) - set(args.columns)):
+        ap.error(f"--log {' '.join(unknown)}: not among --columns")
+    with curves[0][1].open() as f:
+        header = next(csv.reader(f))
+    if missing := [c for c in args.columns if c not in header]:
+        ap.error(f"column(s) {', '.join(missing)} not in the curves: use curve.csv's header ({curves[0][1]})")
+
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(args.columns), 1, figsize=(8, 2.2 * len(args.columns)), sharex=True,
+                             squeeze=False)
+    for ax, col in zip(axes[:, 0], args.columns):
+        for r, path in curves:
+            xs, ys = series(path, col)
+            if col in args.log:
+                xs, ys = zip(*[(x, y) for x, y in zip(xs, ys) if y > 0]) if any(y > 0 for y in ys) else ([], [])
+            ax.plot(xs, ys, lw=1, label=f"{r['row']} {r['mismatch']} s{r['seed']}")
+        ax.set_ylabel(col, fontsize=8)
+        if col in args.log:
+            ax.set_yscale("log")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=7, ncol=3)
+    axes[-1, 0].set_xlabel("env steps")
+    fig.suptitle(f"{args.report.name}: training signals", fontsize=10)
+    fig.tight_layout()
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = args.out.with_name(args.out.name + ".tmp.png")
+    fig.savefig(tmp, dpi=110)
+    tmp.replace(args.out)
+    print(f"wrote {args.out} ({len(curves)} runs x {len(args.columns)} columns)")
+
+
+if __name__ == "__main__":
+    main()

@@ -51,10 +51,14 @@ def main(argv: list[str] | None = None) -> None:
         ap.error(f"no run of mismatch {args.mismatch!r} in {runs_csv}: use one of its mismatch column's values")
     if unknown := sorted(set(args.log) - set(args.columns)):
         ap.error(f"--log {' '.join(unknown)}: not among --columns")
-    with curves[0][1].open() as f:
-        header = next(csv.reader(f))
+    header = set()          # a column one method logs (AILO's advisor_*) may be missing from another's curve
+    for _, path in curves:
+        if not path.is_file():
+            ap.error(f"{path} is missing: pass the whole report folder `ailo report` wrote")
+        with path.open() as f:
+            header.update(next(csv.reader(f), []))
     if missing := [c for c in args.columns if c not in header]:
-        ap.error(f"column(s) {', '.join(missing)} not in the curves: use curve.csv's header ({curves[0][1]})")
+        ap.error(f"column(s) {', '.join(missing)} in none of the curves: use curve.csv's header ({curves[0][1]})")
 
     import matplotlib
     matplotlib.use("Agg")

@@ -194,17 +194,21 @@ def test_signals_plot_draws_the_chosen_columns_of_a_report_and_refuses_a_column_
     folder = tmp_path / "rep"
     (folder / "curves").mkdir(parents=True)
     run = {"row": "gaifo", "algo": "gaifo", "task": "humanoid", "mismatch": "drag:2", "seed": 0}
+    other = dict(run, row="ailo", algo="ailo")       # its curve has a column gaifo's lacks
     with (folder / "runs.csv").open("w", newline="") as fh:
         w = csv.DictWriter(fh, list(run))
         w.writeheader()
-        w.writerow(run)
+        w.writerows([run, other])
     (folder / "curves" / curve_file(run)).write_text(
         "env_steps,alpha,eval_normalized\n100,0.0001,\n200,0.5,0.1\n300,nan,0.2\n")
+    (folder / "curves" / curve_file(other)).write_text("env_steps,alpha,eval_normalized,advisor_action_gap\n100,1,0.1,0.3\n")
     assert signals_plot.series(folder / "curves" / curve_file(run), "eval_normalized") == ([200.0, 300.0], [0.1, 0.2])
     assert signals_plot.series(folder / "curves" / curve_file(run), "alpha") == ([100.0, 200.0], [0.0001, 0.5])
     out = tmp_path / "fig.png"
     signals_plot.main([str(folder), "--columns", "eval_normalized", "alpha", "--log", "alpha", "--out", str(out)])
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    signals_plot.main([str(folder), "--columns", "advisor_action_gap", "--out", str(tmp_path / "adv.png")])
+    assert (tmp_path / "adv.png").is_file()
     for bad in (["--columns", "nope"], ["--columns", "alpha", "--mismatch", "light:0.5"],
                 ["--columns", "alpha", "--log", "eval_normalized"]):
         with pytest.raises(SystemExit) as e:

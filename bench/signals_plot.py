@@ -12,25 +12,10 @@ from __future__ import annotations
 
 import argparse
 import csv
-import math
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-
-def series(path: Path, column: str) -> tuple[list[float], list[float]]:
-    """``(env_steps, values)`` of ``column`` over the rows of one curve where it is set and finite."""
-    xs, ys = [], []
-    for r in csv.DictReader(path.open()):
-        v = r.get(column)
-        if v in (None, ""):
-            continue
-        v = float(v)
-        if math.isfinite(v):
-            xs.append(float(r["env_steps"]))
-            ys.append(v)
-    return xs, ys
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -41,7 +26,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--mismatch", help="only the runs of this mismatch (as runs.csv spells it, e.g. drag:2)")
     ap.add_argument("--out", type=Path, required=True, help="the figure (.png)")
     args = ap.parse_args(argv)
-    from ailo.stages.report import report_curves
+    from ailo.stages.report import curve_series, report_curves
 
     runs_csv = args.report / "runs.csv"
     if not runs_csv.is_file():
@@ -51,12 +36,14 @@ def main(argv: list[str] | None = None) -> None:
         ap.error(f"no run of mismatch {args.mismatch!r} in {runs_csv}: use one of its mismatch column's values")
     if unknown := sorted(set(args.log) - set(args.columns)):
         ap.error(f"--log {' '.join(unknown)}: not among --columns")
-    header = set()          # a column one method logs (AILO's advisor_*) may be missing from another's curve
+    header, rows = set(), []   # a column one method logs (AILO's advisor_*) may be missing from another's curve
     for _, path in curves:
         if not path.is_file():
             ap.error(f"{path} is missing: pass the whole report folder `ailo report` wrote")
         with path.open() as f:
-            header.update(next(csv.reader(f), []))
+            reader = csv.DictReader(f)
+            rows.append(list(reader))
+            header.update(reader.fieldnames or [])
     if missing := [c for c in args.columns if c not in header]:
         ap.error(f"column(s) {', '.join(missing)} in none of the curves: use curve.csv's header ({curves[0][1]})")
 
@@ -67,10 +54,10 @@ def main(argv: list[str] | None = None) -> None:
     fig, axes = plt.subplots(len(args.columns), 1, figsize=(8, 2.2 * len(args.columns)), sharex=True,
                              squeeze=False)
     for ax, col in zip(axes[:, 0], args.columns):
-        for r, path in curves:
-            xs, ys = series(path, col)
+        for (r, _), curve in zip(curves, rows):
+            xs, ys = curve_series(curve, col)
             if col in args.log:
-                xs, ys = zip(*[(x, y) for x, y in zip(xs, ys) if y > 0]) if any(y > 0 for y in ys) else ([], [])
+                xs, ys = xs[ys > 0], ys[ys > 0]
             ax.plot(xs, ys, lw=1, label=f"{r['row']} {r['mismatch']} s{r['seed']}")
         ax.set_ylabel(col, fontsize=8)
         if col in args.log:

@@ -172,7 +172,8 @@ def _num(v) -> float | None:
     return None if math.isnan(x) else x
 
 
-def _series(rows: list[dict], key: str) -> tuple[np.ndarray, np.ndarray]:
+def curve_series(rows: list[dict], key: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(env_steps, values)`` of column ``key`` over a curve's rows where it is set and not NaN."""
     xs, ys = [], []
     for r in rows:
         v = _num(r.get(key))
@@ -184,7 +185,7 @@ def _series(rows: list[dict], key: str) -> tuple[np.ndarray, np.ndarray]:
 
 def _last(rows: list[dict], key: str, k: int = LAST_K) -> float | None:
     """Mean of the last ``k`` evaluations of a run (a less noisy read of where it ended)."""
-    _, ys = _series(rows, key)
+    _, ys = curve_series(rows, key)
     return float(ys[-k:].mean()) if len(ys) else None
 
 
@@ -347,7 +348,7 @@ def report(runs: list[str | Path], out: str | Path, title: str = "ailo report", 
                 extras = sorted({n for d in g for n in _extra_names(d["metrics"])})
                 for key, style, label in [("eval_normalized", "-", a)] + [(f"{e}_normalized", ":", f"{a} {e}")
                                                                          for e in extras]:
-                    curves = [_series(d["rows"], key) for d in g]
+                    curves = [curve_series(d["rows"], key) for d in g]
                     curves = [c for c in curves if len(c[0])]
                     if not curves:
                         continue

@@ -189,7 +189,7 @@ def test_signals_plot_draws_the_chosen_columns_of_a_report_and_refuses_a_column_
     import csv
 
     import signals_plot
-    from ailo.stages.report import curve_file
+    from ailo.stages.report import curve_file, curve_series
 
     folder = tmp_path / "rep"
     (folder / "curves").mkdir(parents=True)
@@ -202,8 +202,9 @@ def test_signals_plot_draws_the_chosen_columns_of_a_report_and_refuses_a_column_
     (folder / "curves" / curve_file(run)).write_text(
         "env_steps,alpha,eval_normalized\n100,0.0001,\n200,0.5,0.1\n300,nan,0.2\n")
     (folder / "curves" / curve_file(other)).write_text("env_steps,alpha,eval_normalized,advisor_action_gap\n100,1,0.1,0.3\n")
-    assert signals_plot.series(folder / "curves" / curve_file(run), "eval_normalized") == ([200.0, 300.0], [0.1, 0.2])
-    assert signals_plot.series(folder / "curves" / curve_file(run), "alpha") == ([100.0, 200.0], [0.0001, 0.5])
+    rows = list(csv.DictReader((folder / "curves" / curve_file(run)).open()))
+    assert [list(a) for a in curve_series(rows, "eval_normalized")] == [[200.0, 300.0], [0.1, 0.2]]
+    assert [list(a) for a in curve_series(rows, "alpha")] == [[100.0, 200.0], [0.0001, 0.5]]
     out = tmp_path / "fig.png"
     signals_plot.main([str(folder), "--columns", "eval_normalized", "alpha", "--log", "alpha", "--out", str(out)])
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

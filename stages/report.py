@@ -102,10 +102,9 @@ def _read_report(folder: Path) -> list[dict]:
                 for part in ("normalized", "return"):
                     if _num(r.get(f"{name}_{part}")) is not None:
                         metrics[f"final_{name}_{part}"] = float(r[f"{name}_{part}"])
-        label = r["row"][len(r["algo"]):].strip()
-        label = label[1:-1] if label.startswith("(") else label
+        label = row_label(r)
         runs.append({"folder": r["folder"], "metrics": metrics, "rows": _report_csv(folder, f"curves/{curve.name}"),
-                     "settings": _label_settings(label), "label": label})
+                     "settings": label_settings(label), "label": label})
     return runs
 
 
@@ -159,7 +158,14 @@ def _variants(data: list[dict]) -> dict[str, str]:
     return labels
 
 
-def _label_settings(label: str) -> dict[str, str]:
+def row_label(row: dict) -> str:
+    """The settings part of a ``runs.csv`` row's label: ``ppo.lr=0.0003, advisor-lr=0.001`` of the
+    row ``ailo (ppo.lr=0.0003, advisor-lr=0.001)``; "" for a row that names none."""
+    label = row["row"][len(row["algo"]):].strip()
+    return label[1:-1] if label.startswith("(") else label
+
+
+def label_settings(label: str) -> dict[str, str]:
     """The settings a report's row label names ("ppo.lr=0.0003, advisor-lr=0.001")."""
     return dict(part.partition("=")[::2] for part in re.split(r", (?=[\w.-]+=)", label) if "=" in part)
 

@@ -216,3 +216,32 @@ def test_signals_plot_draws_the_chosen_columns_of_a_report_and_refuses_a_column_
             signals_plot.main([str(folder), *bad, "--out", str(tmp_path / "other.png")])
         assert e.value.code == 2
     assert not (tmp_path / "other.png").exists()
+
+
+def test_paired_sets_each_seed_beside_its_twin_and_refuses_a_setting_or_base_the_labels_lack(tmp_path, capsys):
+    import csv
+
+    import paired
+
+    folder = tmp_path / "rep"
+    folder.mkdir()
+    cols = ["row", "algo", "mismatch", "seed", "final_normalized", "last5_normalized"]
+    rows = [["ailo (x=\"a\")", "ailo", "heavy:2", 100, 0.5, 0.4], ["ailo (x=\"b\")", "ailo", "heavy:2", 100, 0.8, 0.6],
+            ["ailo (x=\"a\")", "ailo", "heavy:2", 101, 0.7, 0.7], ["ailo (x=\"b\")", "ailo", "heavy:2", 101, 0.6, 0.8],
+            ["ailo (x=\"b\")", "ailo", "heavy:2", 102, 0.9, 0.9],          # no twin: left out of the differences
+            ["gaifo (x=\"a\")", "gaifo", "heavy:2", 100, 0.2, 0.2], ["gaifo (x=\"b\")", "gaifo", "heavy:2", 100, 0.3, 0.3]]
+    with (folder / "runs.csv").open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(cols)
+        w.writerows(rows)
+    paired.main([str(folder), "--setting", "x", "--base", "a"])
+    out = capsys.readouterr().out
+    ailo = next(line for line in out.splitlines() if line.startswith("| ailo | heavy:2"))
+    assert "100: 0.50 / 0.40 -> 0.80 / 0.60; 101: 0.70 / 0.70 -> 0.60 / 0.80" in ailo
+    assert "+0.10 ± 0.28 (n=2)" in ailo and "1 of 2" in ailo             # +0.3 and -0.1; sample std 0.283
+    assert "| **all** | b | +0.10 ± 0.20 (n=3) | +0.13 ± 0.06 (n=3) | 2 of 3 |" in out   # last 5: +0.2, +0.1, +0.1
+    assert "ailo heavy:2 seed 102 (b only)" in out
+    for bad in (["--setting", "y", "--base", "a"], ["--setting", "x", "--base", "c"]):
+        with pytest.raises(SystemExit) as e:
+            paired.main([str(folder), *bad])
+        assert e.value.code == 2

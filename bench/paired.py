@@ -1,0 +1,147 @@
+"""Paired comparison of one setting in a committed report: each run beside its twin of the same seed.
+
+A report that holds runs of one algorithm and mismatch that differ in one setting (its rows are
+labelled ``ailo (ppo.entropy-bonus="loss")`` and ``ailo (ppo.entropy-bonus="reward")``) gets one
+table row per algorithm x mismatch x other settings: each seed's final / last-5 normalized return
+for the base value and for every other value, the mean ± sample std (ddof 1) of the per-seed
+differences, and on how many seeds the other value ended higher. Then the same summed up per
+algorithm and over all pairs. A difference counts the seeds run with both values; a seed without
+the base value, or with it alone, is listed as unpaired.
+
+    python bench/paired.py results/hopper_entropy_screen --setting ppo.entropy-bonus --base reward
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+METRICS = ("final_normalized", "last5_normalized")
+
+
+def _value(v: str) -> str:
+    try:
+        return str(json.loads(v))
+    except json.JSONDecodeError:
+        return v
+
+
+def _diff_cell(diffs: list[float]) -> str:
+    import numpy as np
+
+    if not diffs:
+        return "-"
+    cell = f"{np.mean(diffs):+.2f}"
+    return cell + (f" ± {np.std(diffs, ddof=1):.2f}" if len(diffs) > 1 else "") + f" (n={len(diffs)})"
+
+
+def pairs(rows: list[dict], setting: str, base: str) -> tuple[dict, list[str], list[str]]:
+    """``{(algo, mismatch, other settings): {seed: {value: row}}}``, the values besides ``base`` and
+    the runs.csv rows left out (no such setting in their label)."""
+    from ailo.stages.report import label_settings, row_label
+
+    groups: dict[tuple, dict] = defaultdict(lambda: defaultdict(dict))
+    values, skipped = set(), []
+    for r in rows:
+        settings = {k: _value(v) for k, v in label_settings(row_label(r)).items()}
+        if setting not in settings:
+            skipped.append(r["row"])
+            continue
+        value = settings.pop(setting)
+        values.add(value)
+        others = ", ".join(f"{k}={v}" for k, v in sorted(settings.items()))
+        groups[(r["algo"], r["mismatch"], others)][int(r["seed"])][value] = r
+    return groups, sorted(values - {base}), skipped
+
+
+def table(rows: list[dict], setting: str, base: str) -> str:
+    groups, others, skipped = pairs(rows, setting, base)
+    head = ["algorithm", "mismatch", "other settings", "seed: final / last 5"]
+    for v in others:
+        head += [f"{v} - {base}: final", "last 5", f"{v} higher (final)"]
+    lines = [f"# Paired by seed: {setting} = {base} (base) against {', '.join(others)}", "",
+             f"Each seed's final / last-5 normalized return, {base} -> {' / '.join(others)}; differences are "
+             f"mean ± sample std over the paired seeds.", "",
+             "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    per_algo: dict[tuple, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
+    unpaired = []
+    for (algo, mismatch, rest), seeds in sorted(groups.items()):
+        cells, diffs = [], defaultdict(list)
+        for seed, by_value in sorted(seeds.items()):
+            if base not in by_value or not any(v in by_value for v in others):
+                unpaired.append(f"{algo} {mismatch} seed {seed} ({', '.join(sorted(by_value))} only)")
+                continue
+            cells.append(f"{seed}: " + " -> ".join(
+                f"{float(by_value[v]['final_normalized']):.2f} / {float(by_value[v]['last5_normalized']):.2f}"
+                if v in by_value else "-" for v in [base, *others]))
+            for v in others:
+                for m in METRICS:
+                    if v in by_value:
+                        d = float(by_value[v][m]) - float(by_value[base][m])
+                        diffs[(v, m)].append(d)
+                        per_algo[(algo, v)][m].append(d)
+        if not cells:
+            continue
+        row = [algo, mismatch, rest or "-", "; ".join(cells)]
+        for v in others:
+            fin = diffs[(v, "final_normalized")]
+            row += [_diff_cell(fin), _diff_cell(diffs[(v, "last5_normalized")]),
+                    f"{sum(d > 0 for d in fin)} of {len(fin)}"]
+        lines.append("| " + " | ".join(row) + " |")
+    if not per_algo:
+        raise ValueError(f"no seed has runs with both {setting}={base} and another value")
+    lines += ["", "| algorithm | value | final: difference | last 5: difference | higher (final) |",
+              "|---|---|---|---|---|"]
+    total: dict[tuple, list[float]] = defaultdict(list)
+    for (algo, v), ds in sorted(per_algo.items()):
+        fin = ds["final_normalized"]
+        lines.append(f"| {algo} | {v} | {_diff_cell(fin)} | {_diff_cell(ds['last5_normalized'])} | "
+                     f"{sum(d > 0 for d in fin)} of {len(fin)} |")
+        for m in METRICS:
+            total[(v, m)] += ds[m]
+    for v in others:
+        fin = total[(v, "final_normalized")]
+        lines.append(f"| **all** | {v} | {_diff_cell(fin)} | {_diff_cell(total[(v, 'last5_normalized')])} | "
+                     f"{sum(d > 0 for d in fin)} of {len(fin)} |")
+    if unpaired:
+        lines += ["", "Unpaired (left out): " + "; ".join(unpaired) + "."]
+    if skipped:
+        lines += ["", f"Rows without {setting} in their label (left out): " + "; ".join(sorted(set(skipped))) + "."]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("report", type=Path, help="a folder written by `ailo report` (runs.csv)")
+    ap.add_argument("--setting", required=True, help="the setting the runs differ in, as the row labels name it")
+    ap.add_argument("--base", required=True, help="the value the others are compared with (the default)")
+    args = ap.parse_args(argv)
+    runs_csv = args.report / "runs.csv"
+    if not runs_csv.is_file():
+        ap.error(f"{runs_csv} does not exist: pass a folder written by `ailo report`")
+    with runs_csv.open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    if missing := [k for k in ("row", "algo", "mismatch", "seed", *METRICS) if rows and k not in rows[0]]:
+        ap.error(f"{runs_csv} has no column {missing[0]!r}: pass a report written by `ailo report`")
+    groups, others, _ = pairs(rows, args.setting, args.base)
+    present = {v for seeds in groups.values() for by_value in seeds.values() for v in by_value}
+    if not groups:
+        ap.error(f"no row label of {runs_csv} names {args.setting}: pass the setting the runs differ in")
+    if args.base not in present:
+        ap.error(f"--base {args.base}: the runs have {args.setting} = {', '.join(sorted(present))}; pass one of them")
+    if not others:
+        ap.error(f"every run has {args.setting} = {args.base}: there is nothing to compare it with")
+    try:
+        sys.stdout.write(table(rows, args.setting, args.base))
+    except ValueError as e:
+        ap.error(f"{e}: run the same seeds with both values")
+
+
+if __name__ == "__main__":
+    main()

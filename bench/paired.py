@@ -26,8 +26,9 @@ METRICS = ("final_normalized", "last5_normalized")
 
 
 def _value(v: str) -> str:
+    """A label's value as typed on the command line: ``"loss"`` -> ``loss``; ``true``, ``1.0`` kept."""
     try:
-        return str(json.loads(v))
+        return json.loads(v) if v.startswith('"') else v
     except json.JSONDecodeError:
         return v
 

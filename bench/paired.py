@@ -34,35 +34,43 @@ def _value(v: str) -> str:
 
 
 def _diff_cell(diffs: list[float]) -> str:
-    import numpy as np
+    from ailo.stages.report import stats
 
-    if not diffs:
+    mean, std, n = stats(diffs)
+    if mean is None:
         return "-"
-    cell = f"{np.mean(diffs):+.2f}"
-    return cell + (f" ± {np.std(diffs, ddof=1):.2f}" if len(diffs) > 1 else "") + f" (n={len(diffs)})"
+    return f"{mean:+.2f}" + (f" ± {std:.2f}" if std is not None else "") + f" (n={n})"
 
 
-def pairs(rows: list[dict], setting: str, base: str) -> tuple[dict, list[str], list[str]]:
-    """``{(algo, mismatch, other settings): {seed: {value: row}}}``, the values besides ``base`` and
-    the runs.csv rows left out (no such setting in their label)."""
+def pairs(rows: list[dict], setting: str) -> tuple[dict, list[str]]:
+    """``{(algo, mismatch, other settings): {seed: {value: row}}}`` and the runs.csv rows left out
+    (no such setting in their label)."""
     from ailo.stages.report import label_settings, row_label
 
     groups: dict[tuple, dict] = defaultdict(lambda: defaultdict(dict))
-    values, skipped = set(), []
+    skipped = []
     for r in rows:
         settings = {k: _value(v) for k, v in label_settings(row_label(r)).items()}
         if setting not in settings:
             skipped.append(r["row"])
             continue
         value = settings.pop(setting)
-        values.add(value)
         others = ", ".join(f"{k}={v}" for k, v in sorted(settings.items()))
         groups[(r["algo"], r["mismatch"], others)][int(r["seed"])][value] = r
-    return groups, sorted(values - {base}), skipped
+    return groups, skipped
 
 
 def table(rows: list[dict], setting: str, base: str) -> str:
-    groups, others, skipped = pairs(rows, setting, base)
+    """The markdown comparison; ValueError (with the fix) when the rows hold nothing to compare."""
+    groups, skipped = pairs(rows, setting)
+    if not groups:
+        raise ValueError(f"no row label names {setting}: pass the setting the runs differ in")
+    present = sorted({v for seeds in groups.values() for by_value in seeds.values() for v in by_value})
+    if base not in present:
+        raise ValueError(f"--base {base}: the runs have {setting} = {', '.join(present)}; pass one of them")
+    others = [v for v in present if v != base]
+    if not others:
+        raise ValueError(f"every run has {setting} = {base}: there is nothing to compare it with")
     head = ["algorithm", "mismatch", "other settings", "seed: final / last 5"]
     for v in others:
         head += [f"{v} - {base}: final", "last 5", f"{v} higher (final)"]
@@ -96,7 +104,8 @@ def table(rows: list[dict], setting: str, base: str) -> str:
                     f"{sum(d > 0 for d in fin)} of {len(fin)}"]
         lines.append("| " + " | ".join(row) + " |")
     if not per_algo:
-        raise ValueError(f"no seed has runs with both {setting}={base} and another value")
+        raise ValueError(f"no seed has runs with both {setting}={base} and another value: "
+                         f"run the same seeds with both values")
     lines += ["", "| algorithm | value | final: difference | last 5: difference | higher (final) |",
               "|---|---|---|---|---|"]
     total: dict[tuple, list[float]] = defaultdict(list)
@@ -130,18 +139,10 @@ def main(argv: list[str] | None = None) -> None:
         rows = list(csv.DictReader(f))
     if missing := [k for k in ("row", "algo", "mismatch", "seed", *METRICS) if rows and k not in rows[0]]:
         ap.error(f"{runs_csv} has no column {missing[0]!r}: pass a report written by `ailo report`")
-    groups, others, _ = pairs(rows, args.setting, args.base)
-    present = {v for seeds in groups.values() for by_value in seeds.values() for v in by_value}
-    if not groups:
-        ap.error(f"no row label of {runs_csv} names {args.setting}: pass the setting the runs differ in")
-    if args.base not in present:
-        ap.error(f"--base {args.base}: the runs have {args.setting} = {', '.join(sorted(present))}; pass one of them")
-    if not others:
-        ap.error(f"every run has {args.setting} = {args.base}: there is nothing to compare it with")
     try:
         sys.stdout.write(table(rows, args.setting, args.base))
     except ValueError as e:
-        ap.error(f"{e}: run the same seeds with both values")
+        ap.error(f"{runs_csv}: {e}")
 
 
 if __name__ == "__main__":

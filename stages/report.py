@@ -195,7 +195,7 @@ def _last(rows: list[dict], key: str, k: int = LAST_K) -> float | None:
     return float(ys[-k:].mean()) if len(ys) else None
 
 
-def _stats(vals: list) -> tuple[float | None, float | None, int]:
+def stats(vals: list) -> tuple[float | None, float | None, int]:
     """Mean, sample std (ddof 1; None for one value) and count of the non-missing values."""
     v = [x for x in vals if x is not None]
     if not v:
@@ -204,7 +204,7 @@ def _stats(vals: list) -> tuple[float | None, float | None, int]:
 
 
 def _fmt(vals: list, digits: int = 2) -> str:
-    mean, std, n = _stats(vals)
+    mean, std, n = stats(vals)
     if mean is None:
         return "-"
     f = f"{{:,.{digits}f}}"
@@ -319,11 +319,11 @@ def report(runs: list[str | Path], out: str | Path, title: str = "ailo report", 
                   f"{_fmt(col[f'last{LAST_K}_normalized'])} | {_fmt(col['final_forward'], 0)} | {surv} | {extras} |")
         cells = []
         for k in ("final_normalized", "final_return", f"last{LAST_K}_normalized", "final_forward"):
-            mean, std, _ = _stats(col[k])
+            mean, std, _ = stats(col[k])
             cells += ["" if mean is None else f"{mean:.10g}", "" if std is None else f"{std:.10g}"]
         w.writerow([r["task"], r["mismatch"], r["algo"], r["seeds"], r["env_steps"], r["expert_return"] or "", *cells,
                     sum(standing) if standing else "",
-                    ";".join(f"{e}={_stats([x.get(e + '_normalized') for x in rr])[0]}" for e in r["extras"])])
+                    ";".join(f"{e}={stats([x.get(e + '_normalized') for x in rr])[0]}" for e in r["extras"])])
 
     run_keys = sorted({k for r in run_rows for k in r if k not in ("folder", "row")})
     run_buf = io.StringIO()

@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import csv
 import math
-import statistics
 import sys
 from pathlib import Path
 
@@ -54,7 +53,11 @@ def points(rows: list[dict], task: str, algos: list[str], seeds: list[int]) -> d
 
 
 def _ms(xs: list[float]) -> tuple[float, float]:
-    return statistics.fmean(xs), (statistics.stdev(xs) if len(xs) > 1 else float("nan"))
+    """Mean and sample std (ddof 1, NaN for one seed) by the report's own :func:`ailo.stages.report.stats`."""
+    from ailo.stages.report import stats
+
+    mean, std, _ = stats(xs)
+    return mean, (float("nan") if std is None else std)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -78,15 +78,18 @@ def _report_csv(folder: Path, name: str) -> list[dict]:
                         f"`ailo report` wrote it, or its run folders") from None
 
 
+def _require(folder: Path, row: dict, keys: tuple) -> None:
+    """Refuse a ``runs.csv`` row of a report folder that lacks one of ``keys``."""
+    missing = [k for k in keys if not row.get(k)]
+    if missing:
+        raise AiloError(f"{folder}/runs.csv has a row without {missing[0]!r}: pass a report written by `ailo report`")
+
+
 def _read_report(folder: Path) -> list[dict]:
     """The runs of an earlier report: each as a run folder's data, with its row label kept."""
-    rows = _report_csv(folder, "runs.csv")
     runs = []
-    for r in rows:
-        missing = [k for k in ("row", "task", "mismatch", "algo", "seed", "folder") if not r.get(k)]
-        if missing:
-            raise AiloError(f"{folder}/runs.csv has a row without {missing[0]!r}: pass a report written by `ailo report`")
-        curve = folder / "curves" / curve_file(r)
+    for r, curve in report_curves(folder):
+        _require(folder, r, ("algo", "folder"))
         if not curve.is_file():
             raise AiloError(f"{folder}: runs.csv lists {r['row']} seed {r['seed']} on {r['task']} {r['mismatch']} "
                             f"but {curve.name} is not in curves/: pass the whole report folder")
@@ -422,7 +425,11 @@ def report_curves(folder: str | Path) -> list[tuple[dict, Path]]:
     """Each ``runs.csv`` row of a report folder written by :func:`report`, with the path of its
     evaluation curve in ``curves/``: what a script reading committed results iterates over."""
     folder = Path(folder)
-    return [(r, folder / "curves" / curve_file(r)) for r in _report_csv(folder, "runs.csv")]
+    out = []
+    for r in _report_csv(folder, "runs.csv"):
+        _require(folder, r, ("row", "task", "mismatch", "seed"))
+        out.append((r, folder / "curves" / curve_file(r)))
+    return out
 
 
 def _slug(text: str) -> str:

@@ -232,6 +232,17 @@ def test_a_report_given_as_input_merges_its_runs_as_if_their_folders_were_given(
     bad.unlink()
     with pytest.raises(AiloError, match="not in curves/"):
         report([tmp_path / "old"], tmp_path / "rep4")
+    rows = list(csv.DictReader((tmp_path / "old" / "runs.csv").open()))
+    for drop in ("mismatch", "folder"):                                  # a column lost, or a value emptied
+        cut = tmp_path / f"cut_{drop}"
+        shutil.copytree(tmp_path / "old", cut)
+        with (cut / "runs.csv").open("w", newline="") as fh:
+            keys = [k for k in rows[0] if k != drop] if drop == "mismatch" else list(rows[0])
+            w = csv.DictWriter(fh, keys, extrasaction="ignore")
+            w.writeheader()
+            w.writerows([{**r, "folder": ""} if drop == "folder" else r for r in rows])
+        with pytest.raises(AiloError, match=f"row without '{drop}'"):
+            report([cut], tmp_path / "rep4")
     assert not (tmp_path / "rep3").exists() and not (tmp_path / "rep4").exists()
 
 

@@ -76,6 +76,10 @@ class PPOConfig:
     entropy_bonus: str = setting("reward", "How the entropy term enters PPO: reward (-alpha log pi(a|s) in each "
                                            "step's reward, the paper's MaxEnt RL) or loss (alpha H(pi(.|s)) in the "
                                            "objective).", choices=ENTROPY_BONUSES)
+    entropy_absorbing: bool = setting(False, "With entropy-bonus=reward, a terminal step also gets gamma / (1 - gamma) "
+                                             "times the rollout's mean entropy reward, as if the policy went on "
+                                             "paying (or earning) it in an absorbing state: ending an episode then "
+                                             "neither dodges the MaxEnt term nor collects it (docs/ppo.md).")
     entropy_target: float | None = setting(None, "Target entropy (none: -|A| for continuous actions, 0.5 log n "
                                                  "for discrete).", optional=True)
     normalize_obs: bool = setting(True, "Running normalization of the learner's observations.")
@@ -86,6 +90,9 @@ class PPOConfig:
         if self.minibatch > self.batch_size:
             raise AiloError(f"minibatch {self.minibatch} exceeds the rollout of {self.n_envs} envs x {self.n_steps} "
                             f"steps = {self.batch_size}: lower --minibatch or raise --n-steps")
+        if self.entropy_absorbing and self.entropy_bonus != "reward":
+            raise AiloError("entropy-absorbing applies to the entropy term in the reward: drop it or set "
+                            "entropy-bonus=reward")
         if self.init_alpha < self.alpha_min:
             raise AiloError(f"init-alpha {self.init_alpha:g} is below alpha-min {self.alpha_min:g}: raise init-alpha")
 
@@ -171,7 +178,8 @@ class MaxEntPPO:
     # -- the pluggable reward --------------------------------------------------------------------
     def shaped_reward(self, batch: Batch, reward: np.ndarray) -> np.ndarray:
         """``r_t`` scaled by the return std if configured, minus ``alpha log pi(a_t|s_t)`` with
-        ``entropy_bonus = reward``."""
+        ``entropy_bonus = reward``; with ``entropy_absorbing`` each terminal step also gets
+        ``gamma / (1 - gamma)`` times the batch's mean entropy reward."""
         reward = np.asarray(reward, dtype=np.float64)
         if self.cfg.normalize_reward:
             rets = np.empty_like(reward)
@@ -181,7 +189,13 @@ class MaxEntPPO:
                 self.ret_acc[batch.done[t]] = 0.0
             self.ret_norm.update(rets.reshape(-1, 1))
             reward = reward / np.sqrt(self.ret_norm.var[0] + 1e-8)
-        return reward - self.alpha * batch.logp if self.cfg.entropy_bonus == "reward" else reward
+        if self.cfg.entropy_bonus != "reward":
+            return reward
+        entropy_reward = -self.alpha * batch.logp
+        if self.cfg.entropy_absorbing:
+            g = self.cfg.gamma
+            entropy_reward = entropy_reward + batch.terminated * (g / (1.0 - g) * float(entropy_reward.mean()))
+        return reward + entropy_reward
 
     # -- one PPO iteration -----------------------------------------------------------------------
     def update(self, batch: Batch, reward: np.ndarray, rng: np.random.Generator) -> dict:

@@ -1,5 +1,7 @@
 import numpy as np
+import pytest
 
+from ailo.errors import AiloError
 from ailo.ppo import MaxEntPPO, PPOConfig
 from ailo.rollout import collect
 from ailo.vec_env import VecEnv
@@ -60,6 +62,25 @@ def test_shaped_reward_subtracts_alpha_log_pi():
     batch = _batch(ppo)
     shaped = ppo.shaped_reward(batch, batch.env_reward)
     np.testing.assert_allclose(shaped, batch.env_reward - 0.5 * batch.logp, rtol=1e-6)
+
+
+def test_entropy_absorbing_gives_each_terminal_step_the_discounted_mean_entropy_reward():
+    # ending an episode neither dodges nor collects the MaxEnt term: the terminal step carries what
+    # an absorbing state would pay forever at the batch's mean rate; other steps are untouched
+    vec = VecEnv("hopper", "none", 1, seed=0)
+    cfg = _cfg(n_steps=64, minibatch=32, init_alpha=0.5, entropy_bonus="reward", entropy_absorbing=True)
+    ppo = MaxEntPPO(vec.observation_space, vec.action_space, cfg)
+    batch = _batch(ppo)
+    batch.terminated[:] = False
+    batch.terminated[[10, 40], 0] = True
+    shaped = ppo.shaped_reward(batch, batch.env_reward)
+    base = batch.env_reward - 0.5 * batch.logp
+    mean_entropy_reward = float((-0.5 * batch.logp).mean())
+    expected = base + batch.terminated * (cfg.gamma / (1 - cfg.gamma) * mean_entropy_reward)
+    np.testing.assert_allclose(shaped, expected, rtol=1e-6)
+    assert not np.allclose(shaped[10, 0], base[10, 0]) and np.allclose(shaped[11:40], base[11:40])
+    with pytest.raises(AiloError, match="entropy-bonus=reward"):
+        _cfg(entropy_bonus="loss", entropy_absorbing=True)
 
 
 def test_ppo_learns_the_grid_world_on_its_true_reward():

@@ -245,3 +245,41 @@ def test_paired_sets_each_seed_beside_its_twin_and_refuses_a_setting_or_base_the
         with pytest.raises(SystemExit) as e:
             paired.main([str(folder), *bad])
         assert e.value.code == 2
+
+
+def test_alpha_episodes_finds_the_rise_and_the_shortest_episodes_after_it_and_flags_a_collapse(tmp_path, capsys):
+    import csv
+
+    import alpha_episodes
+    from ailo.stages.report import curve_file
+
+    # alpha passes 1e-3 at 300 steps; 120-step episodes before, 40 after: a collapse
+    rows = [{"env_steps": "100", "alpha": "0.0001", "train_length": "90", "eval_normalized": "0.1"},
+            {"env_steps": "200", "alpha": "0.0005", "train_length": "120", "eval_normalized": ""},
+            {"env_steps": "300", "alpha": "0.004", "train_length": "110", "eval_normalized": "0.2"},
+            {"env_steps": "400", "alpha": "0.2", "train_length": "40", "eval_normalized": "0.05"},
+            {"env_steps": "500", "alpha": "0.01", "train_length": "nan", "eval_normalized": "0.07"}]
+    got = alpha_episodes.summarize(rows, 1e-3, 100)
+    assert got == {"alpha_passed_at": 300, "longest_before": 120.0, "shortest_after": 40.0, "alpha_peak": 0.2,
+                   "final_normalized": 0.07, "collapsed": True}
+    assert alpha_episodes.summarize(rows, 1e-3, 30)["collapsed"] is False
+    assert alpha_episodes.summarize(rows, 1.0, 100) is None               # alpha never passed 1.0
+
+    folder = tmp_path / "rep"
+    (folder / "curves").mkdir(parents=True)
+    run = {"row": "gaifo", "algo": "gaifo", "task": "humanoid", "mismatch": "drag:2", "seed": 3, "folder": "x"}
+    with (folder / "runs.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, list(run))
+        w.writeheader()
+        w.writerow(run)
+    with (folder / "curves" / curve_file(run)).open("w", newline="") as fh:
+        w = csv.DictWriter(fh, list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    alpha_episodes.main([str(folder)])
+    assert "| rep | gaifo drag:2 | 3 | 300 | 120 | 40 | 0.2 | 0.070 | yes |" in capsys.readouterr().out
+    (folder / "curves" / curve_file(run)).unlink()
+    for bad in ([str(folder)], [str(tmp_path / "none")]):
+        with pytest.raises(SystemExit) as e:
+            alpha_episodes.main(bad)
+        assert e.value.code == 2

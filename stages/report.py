@@ -11,8 +11,9 @@ atomically):
   seeds: the final evaluation normalized and absolute, the mean of the last evaluations, the
   forward-progress part of the return, how many seeds only survive, and every extra policy an
   algorithm evaluates (AILO's advisor). Spreads are sample standard deviations (ddof 1) over seeds.
-* ``runs.csv``: the same numbers for every run, and ``curves/<run>.csv``: each run's evaluation
-  rows, so every number in the table can be recomputed from the committed files;
+* ``runs.csv``: the same numbers for every run, with the settings it was trained with (JSON, so a
+  later merge tells variants apart), and ``curves/<run>.csv``: each run's evaluation rows, so every
+  number in the table can be recomputed from the committed files;
 * ``curves_<task>_<mismatch>.png``: evaluation return over env steps per algorithm (mean over seeds,
   band = min-max), extra policies dotted;
 * ``summary.json``.
@@ -106,8 +107,18 @@ def _read_report(folder: Path) -> list[dict]:
                     if _num(r.get(f"{name}_{part}")) is not None:
                         metrics[f"final_{name}_{part}"] = float(r[f"{name}_{part}"])
         label = row_label(r)
-        runs.append({"folder": r["folder"], "metrics": metrics, "rows": _report_csv(folder, f"curves/{curve.name}"),
-                     "settings": label_settings(label), "label": label})
+        run = {"folder": r["folder"], "metrics": metrics, "rows": _report_csv(folder, f"curves/{curve.name}"),
+               "settings": label_settings(label), "label": label, "partial": True}
+        if r.get("settings"):       # every setting the run was trained with (reports written since they are kept)
+            try:
+                full = json.loads(r["settings"])
+            except json.JSONDecodeError:
+                full = None
+            if not isinstance(full, dict) or not all(isinstance(v, str) for v in full.values()):
+                raise AiloError(f"{folder}/runs.csv has a corrupt settings cell for {r['row']} seed {r['seed']}: "
+                                f"pass the report as `ailo report` wrote it, or its run folders")
+            run.update(settings=full, partial=False)
+        runs.append(run)
     return runs
 
 
@@ -145,8 +156,9 @@ def _settings(folder: Path) -> dict:
 def _variants(data: list[dict]) -> dict[str, str]:
     """A label per run: the settings in which its variant differs from the other runs of its
     (task, mismatch, algorithm); "" where all of them share one variant. A run from an earlier report
-    brings only the settings its label names there; in every other setting it counts as equal to the
-    runs beside it."""
+    brings the settings that report's ``runs.csv`` kept for it; from a report written before
+    ``runs.csv`` had a settings column, only those its row label names, and in every other setting it
+    counts as equal to the runs beside it."""
     by_algo: dict[tuple, list[dict]] = defaultdict(list)
     for d in data:
         m = d["metrics"]
@@ -155,7 +167,7 @@ def _variants(data: list[dict]) -> dict[str, str]:
     for ds in by_algo.values():
         keys = sorted({k for d in ds for k in d["settings"]})
         differ = [k for k in keys if len({d["settings"][k] for d in ds if k in d["settings"]}) > 1
-                  or any(k not in d["settings"] and "label" not in d for d in ds)]
+                  or any(k not in d["settings"] and not d.get("partial") for d in ds)]
         for d in ds:
             labels[d["folder"]] = ", ".join(f"{k}={d['settings'].get(k, '-')}" for k in differ)
     return labels
@@ -242,6 +254,8 @@ def _run_row(d: dict) -> dict:
            f"last{LAST_K}_normalized": _last(rows, "eval_normalized"),
            f"last{LAST_K}_return": _last(rows, "eval_return"),
            "folder": d["folder"]}
+    if not d.get("partial"):      # a run from a report without the column has none to keep
+        row["settings"] = json.dumps(d["settings"], sort_keys=True)
     for name in _extra_names(m):
         row[f"{name}_normalized"] = m.get(f"final_{name}_normalized")
         row[f"{name}_return"] = m.get(f"final_{name}_return")

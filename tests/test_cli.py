@@ -246,6 +246,40 @@ def test_a_report_given_as_input_merges_its_runs_as_if_their_folders_were_given(
     assert not (tmp_path / "rep3").exists() and not (tmp_path / "rep4").exists()
 
 
+def test_a_merged_report_keeps_its_runs_settings_so_a_variant_it_never_varied_is_not_averaged_in(tmp_path):
+    import shutil
+
+    from ailo.errors import AiloError
+    from ailo.stages.report import report
+
+    old = [_fake_run(tmp_path / f"o{s}", s, [0.2, 0.4], lr=3e-4) for s in (0, 1)]   # one variant: no label
+    report(old, tmp_path / "old")
+    new = _fake_run(tmp_path / "n", 2, [0.9], lr=1e-4)                             # another lr, another seed
+    report([tmp_path / "old", new], tmp_path / "merged")
+    table = {r["algo"]: r for r in csv.DictReader((tmp_path / "merged" / "table.csv").open())}
+    assert set(table) == {"gaifo (ppo.lr=0.0003)", "gaifo (ppo.lr=0.0001)"}
+    assert table["gaifo (ppo.lr=0.0003)"]["seeds"] == "2" and table["gaifo (ppo.lr=0.0001)"]["seeds"] == "1"
+    # a report from before runs.csv kept the settings: its runs count as matching (the documented limit)
+    rows = list(csv.DictReader((tmp_path / "old" / "runs.csv").open()))
+    legacy = tmp_path / "legacy"
+    shutil.copytree(tmp_path / "old", legacy)
+    with (legacy / "runs.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, [k for k in rows[0] if k != "settings"], extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
+    report([legacy, new], tmp_path / "merged_legacy")
+    (row,) = csv.DictReader((tmp_path / "merged_legacy" / "table.csv").open())
+    assert row["algo"] == "gaifo" and row["seeds"] == "3"
+    rows[0]["settings"] = "[not, json"
+    with (legacy / "runs.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    with pytest.raises(AiloError, match="corrupt settings"):
+        report([legacy], tmp_path / "rep_bad")
+    assert not (tmp_path / "rep_bad").exists()
+
+
 def test_reward_probe_scores_the_learner_and_reference_policies_with_a_runs_reward_nets(pipeline):
     d, tiny = pipeline
     ailo("train", "--algo", "ailo", "--task", "hopper", "--mismatch", "heavy", "--demos", d / "demos.h5",

@@ -63,10 +63,15 @@ def main(argv: list[str] | None = None) -> None:
         if col in args.log:
             ax.set_yscale("log")
         ax.grid(alpha=0.3)
-    axes[0, 0].legend(fontsize=7, ncol=3)
     axes[-1, 0].set_xlabel("env steps")
     fig.suptitle(f"{args.report.name}: training signals", fontsize=10)
-    fig.tight_layout()
+    # the legend below the panels, in as many columns as its longest label allows
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    ncol = max(1, min(3, 100 // max(len(t) for t in labels)))
+    legend_in = 0.18 * -(-len(labels) // ncol) + 0.2
+    fig.set_size_inches(8, 2.2 * len(args.columns) + legend_in)
+    fig.legend(handles, labels, loc="lower center", fontsize=7, ncol=ncol, frameon=False)
+    fig.tight_layout(rect=(0, legend_in / fig.get_size_inches()[1], 1, 1))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     tmp = args.out.with_name(args.out.name + ".tmp.png")
     fig.savefig(tmp, dpi=110)

@@ -41,6 +41,19 @@ def help_of(cls: type, name: str) -> str:
     return f"{text} [default: {default}]"
 
 
+def settings_table(cls: type) -> list[tuple[str, str, str]]:
+    """``(key, default, help)`` of every setting of ``cls``, in declaration order: what
+    ``ailo settings`` prints."""
+    rows = []
+    for f in fields(cls):
+        default = f.default if f.default is not MISSING else None
+        if isinstance(default, tuple):
+            default = ",".join(str(v) for v in default)
+        shown = "none" if default is None else str(default).lower() if isinstance(default, bool) else str(default)
+        rows.append((f.name.replace("_", "-"), shown, f.metadata.get("help", "")))
+    return rows
+
+
 def keys_of(cls: type) -> list[str]:
     return [f.name.replace("_", "-") for f in fields(cls)]
 
@@ -150,4 +163,4 @@ def to_dict(cfg: Any) -> dict:
     return out
 
 
-__all__ = ["build", "check", "check_field", "help_of", "keys_of", "setting", "to_dict"]
+__all__ = ["build", "check", "check_field", "help_of", "keys_of", "setting", "settings_table", "to_dict"]

@@ -27,9 +27,10 @@ from ailo.trainer import TrainConfig  # noqa: E402
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, rich_markup_mode=None,
                   help="Imitation learning from observations under transition-model disparity.")
 
-PPO_HELP = "Any MaxEnt PPO setting as KEY=VALUE (e.g. normalize-reward=false); repeatable; docs/ppo.md lists them."
+PPO_HELP = ("Any MaxEnt PPO setting as KEY=VALUE (e.g. normalize-reward=false); repeatable; `ailo settings ppo` "
+            "lists them.")
 PARAM_HELP = ("An algorithm setting as KEY=VALUE, or ALGO.KEY=VALUE to apply it to ALGO only; repeatable; "
-              "docs/algorithms/ lists them.")
+              "`ailo settings ALGO` lists them.")
 FORCE_HELP = "Write into an --out that ailo did not write, or replace another run there (only ailo's own files)."
 DEMOS_HELP = "Expert demonstrations: an ailo .h5 file, or a Minari dataset (its id or folder; pip install 'ailo[minari]')."
 
@@ -121,6 +122,28 @@ def describe(task: str = typer.Option(..., help="hopper, halfcheetah, walker, an
     from ailo.tasks import describe as describe_fn
 
     _print_json(describe_fn(task, mismatch))
+
+
+@app.command()
+@user_errors
+def settings(what: str = typer.Argument(..., help="ppo, red, train, or an algorithm (ailo, gaifo, vail, i2l, bco, "
+                                                      "rl).")):
+    """List the settings of PPO (--ppo), RED's pretraining, a run (train) or an algorithm (--param),
+    each with its default and meaning."""
+    from ailo.algorithms import algorithm_names, get_algorithm
+    from ailo.config import settings_table
+    from ailo.errors import AiloError
+
+    fixed = {"ppo": PPOConfig, "red": REDConfig, "train": TrainConfig}
+    if what not in fixed and what not in algorithm_names():
+        raise AiloError(f"unknown settings {what!r}: use ppo, red, train or one of {', '.join(algorithm_names())}")
+    rows = settings_table(fixed[what] if what in fixed else get_algorithm(what).Params)
+    if not rows:
+        typer.echo(f"{what} has no settings of its own")
+        return
+    width = max(len(k) for k, _, _ in rows)
+    for key, default, text in rows:
+        typer.echo(f"{key:<{width}}  {default}\n{'':<{width}}  {text}")
 
 
 @app.command("train-expert")

@@ -335,3 +335,22 @@ def test_render_writes_a_gif_of_the_expected_frames_side_by_side_with_the_expert
     assert n == out["frames"] == max(expected, -(-min(out["expert_steps"], 12) // 3))
     p = ailo("render", "--policy", d / "expert", "--out", tmp_path / "v.avi", cwd=tmp_path, ok=False)
     assert p.returncode == 2 and ".gif or .mp4" in p.stderr
+
+
+def test_settings_lists_every_setting_of_ppo_and_of_an_algorithm_with_its_default(tmp_path):
+    from dataclasses import fields
+
+    from ailo.algorithms import get_algorithm
+    from ailo.ppo import PPOConfig
+
+    out = ailo("settings", "ppo", cwd=tmp_path).stdout
+    keys = [line.split()[0] for line in out.splitlines() if line and not line.startswith(" ")]
+    assert keys == [f.name.replace("_", "-") for f in fields(PPOConfig)]
+    assert "entropy-bonus      reward" in out and "target-kl          none" in out and "lr-anneal          true" in out
+    out = ailo("settings", "ailo", cwd=tmp_path).stdout
+    assert [line.split()[0] for line in out.splitlines() if line and not line.startswith(" ")] == \
+           [f.name.replace("_", "-") for f in fields(get_algorithm("ailo").Params)]
+    assert "advisor-hidden" in out and "64,64" in out
+    assert "no settings of its own" in ailo("settings", "rl", cwd=tmp_path).stdout
+    p = ailo("settings", "nope", cwd=tmp_path, ok=False)
+    assert p.returncode == 2 and p.stderr.strip().startswith("error: unknown settings 'nope'") and "Traceback" not in p.stderr

@@ -31,14 +31,16 @@ def setting(default: Any, help: str, *, min: float | None = None, max: float | N
     return field(default=default, metadata=meta)
 
 
+def _default(f) -> Any:
+    """A field's default as a user types it back: None if it has none, a sequence comma-joined."""
+    default = f.default if f.default is not MISSING else None
+    return ",".join(str(v) for v in default) if isinstance(default, tuple) else default
+
+
 def help_of(cls: type, name: str) -> str:
     """The help text of ``cls.name`` with its default, for ``--help`` and the docs."""
     f = {f.name: f for f in fields(cls)}[name]
-    default = f.default if f.default is not MISSING else None
-    text = f.metadata.get("help", "")
-    if isinstance(default, tuple):
-        default = ",".join(str(v) for v in default)
-    return f"{text} [default: {default}]"
+    return f"{f.metadata.get('help', '')} [default: {_default(f)}]"
 
 
 def settings_table(cls: type) -> list[tuple[str, str, str]]:
@@ -46,9 +48,7 @@ def settings_table(cls: type) -> list[tuple[str, str, str]]:
     ``ailo settings`` prints."""
     rows = []
     for f in fields(cls):
-        default = f.default if f.default is not MISSING else None
-        if isinstance(default, tuple):
-            default = ",".join(str(v) for v in default)
+        default = _default(f)
         shown = "none" if default is None else str(default).lower() if isinstance(default, bool) else str(default)
         rows.append((f.name.replace("_", "-"), shown, f.metadata.get("help", "")))
     return rows

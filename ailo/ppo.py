@@ -175,6 +175,10 @@ class MaxEntPPO:
         """The learner's mean (evaluation) action at raw observations ``obs``, as the env applies it."""
         return self.policy.applied_np(self.policy.act_np(self.normalize(obs), None)[0])
 
+    def sample_action(self, obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """An action drawn from the learner at raw observations ``obs``, as the env applies it."""
+        return self.policy.applied_np(self.policy.act_np(self.normalize(obs), rng)[0])
+
     # -- the pluggable reward --------------------------------------------------------------------
     def shaped_reward(self, batch: Batch, reward: np.ndarray) -> np.ndarray:
         """``r_t`` scaled by the return std if configured, minus ``alpha log pi(a_t|s_t)`` with

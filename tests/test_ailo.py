@@ -258,6 +258,30 @@ def test_seeded_ailo_run_repeats_exactly_and_resumes_exactly(tmp_path, hopper_de
         assert key in row and np.isfinite(row[key]), key
 
 
+def test_contrast_rows_make_f_omega_tell_the_advisors_actions_from_the_learners(hopper_demos_and_red):
+    """With the learner's own actions at the expert states among f_omega's fake rows, f_omega must
+    use the action there; without them the states alone separate advisor from learner pairs."""
+    demos, red = hopper_demos_and_red
+    advice = {}
+    for k in (0.0, 0.5):
+        c = _tiny_ailo()
+        c.algo_params = {"advisor-contrast": k, "advisor-lr": 0.0, "disc-lr": 1e-3, "disc-updates": 50}
+        t = Trainer(c, demos, red)
+        with torch.no_grad():                       # an advisor that advises a clearly different action
+            t.algo.advisor.body[-1].bias.fill_(1.5)
+            t.algo.advisor.log_std.fill_(-2.0)
+        t.algo.advisor.sync_numpy()
+        if k:
+            s, a = t.algo.contrast_pairs(1000)
+            assert s.shape == (1000, demos.observations.shape[1]) and a.shape == (1000, 3)
+            assert np.isin(s[:, 0], t.algo.expert_s[:, 0]).all() and np.abs(a).max() <= 1.0
+        for _ in range(4):
+            row = t.step()
+        advice[k] = row["f_advice"]
+        t.close()
+    assert advice[0.5] > advice[0.0] + 0.5, advice
+
+
 def test_lr_anneal_decays_every_own_optimizer_on_ppos_schedule_and_resumes_exactly(tmp_path, hopper_demos_and_red):
     demos, red = hopper_demos_and_red
 

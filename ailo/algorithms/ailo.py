@@ -51,6 +51,10 @@ class AILOParams(DiscParams):
     advisor_entropy: float = setting(0.0, "Weight of the advisor's entropy on the expert states, added to its "
                                           "objective (0: Eq. 4 alone).", min=0.0)
     advisor_actions: int = setting(4, "Advisor actions sampled per expert state for f_omega's real set.", min=1)
+    advisor_contrast: float = setting(0.0, "Share of f_omega's fake rows that are the learner's own actions at the "
+                                           "expert states, (s_e, a ~ pi(.|s_e)), beside its rollout pairs (0: Eq. 1 "
+                                           "alone). They make f_omega tell the advisor's actions from the learner's at "
+                                           "the same states; the saddle point is unchanged.", min=0.0, max=0.9)
     advisor_reward: str = setting("red", "red | constant: the advisor's reward; constant (1 everywhere) is an "
                                          "ablation that leaves only the imitation of the learner's own actions.",
                                   choices=ADVISOR_REWARDS)
@@ -163,12 +167,32 @@ class AILO(Adversarial):
         raw, _ = self.advisor.act_np(self.norm.normalize(s), self.ctx.rng)
         return s, self.advisor.applied_np(raw).reshape(len(s), -1)
 
+    def contrast_pairs(self, n_rollout: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(s_e, a ~ pi(.|s_e))``: as many learner pairs at the expert states as make them an
+        ``advisor_contrast`` share of f_omega's fake rows beside ``n_rollout`` rollout pairs."""
+        k = self.p.advisor_contrast
+        n = max(1, round(k / (1.0 - k) * n_rollout))
+        s = self.expert_s[np.arange(n) % len(self.expert_s)]
+        return s, np.asarray(self.ctx.ppo.sample_action(s, self.ctx.rng)).reshape(n, -1)
+
     def update_models(self, batch: Batch) -> dict:
         s, a = batch.flat("obs"), batch.flat("act")
         st = self.fit(self.d_state, self.d_state_opt, self.x_expert_states, self.d_state.features(s))
         s_adv, a_adv = self.advisor_pairs()
+        if self.p.advisor_contrast > 0:
+            s_c, a_c = self.contrast_pairs(len(s))
+            s, a = np.concatenate([s, s_c]), np.concatenate([a, a_c])
         fs = self.fit(self.f, self.f_opt, self.f.features(s_adv, a_adv), self.f.features(s, a))
-        return {**disc_metrics(st, prefix="d_state"), **disc_metrics(fs, real="advisor", prefix="f")}
+        return {**disc_metrics(st, prefix="d_state"), **disc_metrics(fs, real="advisor", prefix="f"),
+                "f_advice": self.advice()}
+
+    def advice(self) -> float:
+        """How much the learner's reward carries the advice: the mean of ``f_omega(s_e, advisor's
+        mean action) - f_omega(s_e, learner's mean action)`` over the expert states (0 where f_omega
+        ignores the action)."""
+        s = self.expert_s
+        adv = self.advisor.applied_np(self.advisor.act_np(self.norm.normalize(s), None)[0])
+        return float(np.mean(self.f.logits(s, adv) - self.f.logits(s, self.ctx.ppo.mean_action(s))))
 
     # -- step 4 ---------------------------------------------------------------------------------
     def reward(self, batch: Batch) -> np.ndarray:

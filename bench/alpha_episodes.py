@@ -13,7 +13,6 @@ so these are the values at that resolution, recomputable from the committed file
 from __future__ import annotations
 
 import argparse
-import csv
 import sys
 from pathlib import Path
 
@@ -47,7 +46,7 @@ def main(argv: list[str] | None = None) -> None:
                     help="episodes shorter than this after the rise count as a collapse (default 100)")
     args = ap.parse_args(argv)
     from ailo.errors import AiloError
-    from ailo.stages.report import report_curves
+    from ailo.stages.report import read_report_csv, report_curves
 
     def fmt(x, spec):
         return "-" if x is None else format(x, spec)
@@ -60,10 +59,7 @@ def main(argv: list[str] | None = None) -> None:
         try:
             curves = report_curves(folder)
             for r, path in curves:
-                if not path.is_file():
-                    ap.error(f"{path} is missing: pass the whole report folder `ailo report` wrote")
-                with path.open() as fh:
-                    s = summarize(list(csv.DictReader(fh)), args.alpha, args.min_length)
+                s = summarize(read_report_csv(path), args.alpha, args.min_length)
                 run = f"{r['row']} {r['mismatch']}"
                 if s is None:
                     lines.append(f"| {folder.name} | {run} | {r['seed']} | never | - | - | - | - | no |")

@@ -11,7 +11,6 @@ say what the columns mean), one line per run; ``--log`` puts a column on a log s
 from __future__ import annotations
 
 import argparse
-import csv
 import sys
 from pathlib import Path
 
@@ -26,24 +25,23 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--mismatch", help="only the runs of this mismatch (as runs.csv spells it, e.g. drag:2)")
     ap.add_argument("--out", type=Path, required=True, help="the figure (.png)")
     args = ap.parse_args(argv)
-    from ailo.stages.report import curve_series, report_curves
+    from ailo.errors import AiloError
+    from ailo.stages.report import curve_series, read_report_csv, report_curves
 
     runs_csv = args.report / "runs.csv"
     if not runs_csv.is_file():
         ap.error(f"{runs_csv} does not exist: pass a folder written by `ailo report`")
-    curves = [(r, c) for r, c in report_curves(args.report) if args.mismatch in (None, r["mismatch"])]
+    try:
+        curves = [(r, c) for r, c in report_curves(args.report) if args.mismatch in (None, r["mismatch"])]
+        rows = [read_report_csv(path) for _, path in curves]
+    except AiloError as e:
+        ap.error(str(e))
     if not curves:
         ap.error(f"no run of mismatch {args.mismatch!r} in {runs_csv}: use one of its mismatch column's values")
     if unknown := sorted(set(args.log) - set(args.columns)):
         ap.error(f"--log {' '.join(unknown)}: not among --columns")
-    header, rows = set(), []   # a column one method logs (AILO's advisor_*) may be missing from another's curve
-    for _, path in curves:
-        if not path.is_file():
-            ap.error(f"{path} is missing: pass the whole report folder `ailo report` wrote")
-        with path.open() as f:
-            reader = csv.DictReader(f)
-            rows.append(list(reader))
-            header.update(reader.fieldnames or [])
+    # a column one method logs (AILO's advisor_*) may be missing from another's curve
+    header = {k for curve in rows for row in curve[:1] for k in row}
     if missing := [c for c in args.columns if c not in header]:
         ap.error(f"column(s) {', '.join(missing)} in none of the curves: use curve.csv's header ({curves[0][1]})")
 

@@ -70,12 +70,17 @@ _FROM_RUNS_CSV = {"env_steps": "env_steps", "expert_return": "expert_return_mean
                   "final_length": "final_eval_length"}
 
 
-def _report_csv(folder: Path, name: str) -> list[dict]:
-    """The rows of ``folder/name``, a CSV file of an earlier report; one line if it is corrupt."""
+def read_report_csv(path: str | Path) -> list[dict]:
+    """The rows of ``path``, a CSV file of a report (``runs.csv``, a curve in ``curves/``); an
+    :class:`AiloError` of one line if it is missing or corrupt. Scripts that read committed results
+    use it."""
+    path = Path(path)
+    if not path.is_file():
+        raise AiloError(f"{path} is missing: pass the whole report folder `ailo report` wrote")
     try:
-        return list(csv.DictReader(io.StringIO((folder / name).read_text())))
+        return list(csv.DictReader(io.StringIO(path.read_text())))
     except (UnicodeDecodeError, csv.Error) as e:
-        raise AiloError(f"{folder}/{name} is corrupt ({str(e).splitlines()[0][:60]}): pass the report as "
+        raise AiloError(f"{path} is corrupt ({str(e).splitlines()[0][:60]}): pass the report as "
                         f"`ailo report` wrote it, or its run folders") from None
 
 
@@ -107,7 +112,7 @@ def _read_report(folder: Path) -> list[dict]:
                     if _num(r.get(f"{name}_{part}")) is not None:
                         metrics[f"final_{name}_{part}"] = float(r[f"{name}_{part}"])
         label = row_label(r)
-        run = {"folder": r["folder"], "metrics": metrics, "rows": _report_csv(folder, f"curves/{curve.name}"),
+        run = {"folder": r["folder"], "metrics": metrics, "rows": read_report_csv(curve),
                "settings": label_settings(label), "label": label, "partial": True}
         if r.get("settings"):       # every setting the run was trained with (reports written since they are kept)
             try:
@@ -440,7 +445,7 @@ def report_curves(folder: str | Path) -> list[tuple[dict, Path]]:
     evaluation curve in ``curves/``: what a script reading committed results iterates over."""
     folder = Path(folder)
     out = []
-    for r in _report_csv(folder, "runs.csv"):
+    for r in read_report_csv(folder / "runs.csv"):
         _require(folder, r, ("row", "task", "mismatch", "seed"))
         out.append((r, folder / "curves" / curve_file(r)))
     return out

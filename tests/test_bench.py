@@ -215,6 +215,10 @@ def test_signals_plot_draws_the_chosen_columns_of_a_report_and_refuses_a_column_
         with pytest.raises(SystemExit) as e:
             signals_plot.main([str(folder), *bad, "--out", str(tmp_path / "other.png")])
         assert e.value.code == 2
+    (folder / "curves" / curve_file(other)).write_bytes(b"env_steps,alpha\n\xff,1\n")      # undecodable bytes
+    with pytest.raises(SystemExit) as e:
+        signals_plot.main([str(folder), "--columns", "alpha", "--out", str(tmp_path / "other.png")])
+    assert e.value.code == 2
     assert not (tmp_path / "other.png").exists()
 
 
@@ -278,6 +282,11 @@ def test_alpha_episodes_finds_the_rise_and_the_shortest_episodes_after_it_and_fl
         w.writerows(rows)
     alpha_episodes.main([str(folder)])
     assert "| rep | gaifo drag:2 | 3 | 300 | 120 | 40 | 0.2 | 0.070 | yes |" in capsys.readouterr().out
+    capsys.readouterr()
+    (folder / "curves" / curve_file(run)).write_bytes(b"env_steps,alpha\n\xff\xfe,1\n")     # undecodable bytes
+    with pytest.raises(SystemExit) as e:
+        alpha_episodes.main([str(folder)])
+    assert e.value.code == 2 and "corrupt" in capsys.readouterr().err
     (folder / "curves" / curve_file(run)).unlink()
     for bad in ([str(folder)], [str(tmp_path / "none")]):
         with pytest.raises(SystemExit) as e:

@@ -292,3 +292,28 @@ def test_alpha_episodes_finds_the_rise_and_the_shortest_episodes_after_it_and_fl
         with pytest.raises(SystemExit) as e:
             alpha_episodes.main(bad)
         assert e.value.code == 2
+
+
+def test_advice_probe_reads_no_action_effect_from_a_reward_net_blind_to_the_action(tmp_path):
+    import advice_probe
+    import torch
+
+    from ailo.trainer import Trainer
+    from conftest import synthetic_hopper, tiny_config
+
+    demos, red = synthetic_hopper()
+    t = Trainer(tiny_config("ailo", mismatch="heavy", iterations=1), demos, red)
+    t.run()
+    m = advice_probe.probe(t)
+    assert m["state_std"] > 0 and m["action_std"] > 0 and m["action_gap"] >= 0
+    with torch.no_grad():                      # cut f_omega's action inputs: it scores states alone
+        first = t.algo.f.body[0]
+        first.weight[:, t.algo.obs_dim:] = 0.0
+    blind = advice_probe.probe(t)
+    t.close()
+    assert blind["action_std"] < 1e-6 and abs(blind["advice"]) < 1e-6
+    assert blind["state_std"] > 0
+    (tmp_path / "run").mkdir()
+    with pytest.raises(SystemExit) as e:
+        advice_probe.main([str(tmp_path / "run")])
+    assert e.value.code == 2

@@ -34,3 +34,20 @@ def test_the_worked_example_trains_and_resumes_exactly(tmp_path):
     c.run()
     same_rows(a.rows, c.rows)
     assert np.isfinite(a.rows[-1]["disc_loss"])
+
+
+def test_registering_before_the_first_lookup_keeps_the_built_in_algorithms():
+    """A plugin registered in a fresh process, before anything looked the registry up, is added to
+    the built-in algorithms (it once replaced them all)."""
+    import subprocess
+    import sys
+
+    code = ("from ailo.algorithms import algorithm_names, get_algorithm, register\n"
+            "from ailo.algorithms.rl import RL\n"
+            "@register\n"
+            "class Mine(RL):\n    name = 'mine'\n"
+            "assert get_algorithm('mine') is Mine and get_algorithm('ailo').name == 'ailo'\n"
+            "print(','.join(algorithm_names()))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-400:]
+    assert out.stdout.split()[-1] == "gaifo,vail,i2l,bco,ailo,rl,mine"

@@ -6,6 +6,7 @@ from ailo.algorithms.base import Algorithm, Context, build_params
 from ailo.errors import AiloError
 
 _REGISTRY: dict[str, type[Algorithm]] = {}
+_LOADED = False
 
 
 def register(cls: type[Algorithm]) -> type[Algorithm]:
@@ -15,8 +16,14 @@ def register(cls: type[Algorithm]) -> type[Algorithm]:
 
 
 def _builtin() -> None:
-    if _REGISTRY:
+    """Load the built-in algorithms and the plugins' (once). Classes registered before that keep
+    their names, after the built-ins in the order of reports."""
+    global _LOADED
+    if _LOADED:
         return
+    _LOADED = True
+    registered_first = dict(_REGISTRY)
+    _REGISTRY.clear()
     from ailo.algorithms.ailo import AILO
     from ailo.algorithms.bco import BCO
     from ailo.algorithms.gaifo import GAIfO
@@ -35,6 +42,7 @@ def _builtin() -> None:
             import warnings
 
             warnings.warn(f"ailo: algorithm plugin {ep.name!r} failed to load: {e}", RuntimeWarning, stacklevel=2)
+    _REGISTRY.update(registered_first)
 
 
 def algorithm_names() -> list[str]:

@@ -21,11 +21,13 @@ from ailo.errors import AiloError
 
 def setting(default: Any, help: str, *, min: float | None = None, max: float | None = None,  # noqa: A002
             min_exclusive: bool = False, choices: tuple | None = None, finite: bool = True,
-            optional: bool = False) -> Any:
+            optional: bool = False, before: Any = MISSING) -> Any:
     """A dataclass field with its help, bounds (``min``/``max``; ``min_exclusive`` for ``> min``),
-    allowed ``choices`` and whether ``None`` is allowed (``optional``)."""
+    allowed ``choices`` and whether ``None`` is allowed (``optional``). ``before``, for a setting
+    added after runs were already saved: the value with which it reproduces the versions that
+    lacked it (a checkpoint without the setting then resumes where the setting has that value)."""
     meta = {"help": help, "min": min, "max": max, "min_exclusive": min_exclusive, "choices": choices,
-            "finite": finite, "optional": optional}
+            "finite": finite, "optional": optional, "before": before}
     if isinstance(default, (list, dict)):
         raise TypeError("use a tuple for a sequence default")
     return field(default=default, metadata=meta)
@@ -52,6 +54,12 @@ def settings_table(cls: type) -> list[tuple[str, str, str]]:
         shown = "none" if default is None else str(default).lower() if isinstance(default, bool) else str(default)
         rows.append((f.name.replace("_", "-"), shown, f.metadata.get("help", "")))
     return rows
+
+
+def values_before(cfg: Any) -> dict:
+    """``{field name: value}`` of the settings of ``cfg`` declared with ``before``: what a
+    checkpoint written before each existed ran with."""
+    return {f.name: f.metadata["before"] for f in fields(cfg) if f.metadata.get("before", MISSING) is not MISSING}
 
 
 def keys_of(cls: type) -> list[str]:
@@ -163,4 +171,4 @@ def to_dict(cfg: Any) -> dict:
     return out
 
 
-__all__ = ["build", "check", "check_field", "help_of", "keys_of", "setting", "settings_table", "to_dict"]
+__all__ = ["build", "check", "check_field", "help_of", "keys_of", "setting", "settings_table", "to_dict", "values_before"]

@@ -79,7 +79,8 @@ class PPOConfig:
     entropy_absorbing: bool = setting(False, "With entropy-bonus=reward, a terminal step also gets gamma / (1 - gamma) "
                                              "times the rollout's mean entropy reward, as if the policy went on "
                                              "paying (or earning) it in an absorbing state: ending an episode then "
-                                             "neither dodges the MaxEnt term nor collects it (docs/ppo.md).")
+                                             "neither dodges the MaxEnt term nor collects it (docs/ppo.md).",
+                                      before=False)
     entropy_target: float | None = setting(None, "Target entropy (none: -|A| for continuous actions, 0.5 log n "
                                                  "for discrete).", optional=True)
     normalize_obs: bool = setting(True, "Running normalization of the learner's observations.")

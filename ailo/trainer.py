@@ -22,7 +22,7 @@ import torch
 from ailo.algorithms import Context, build_params, get_algorithm
 from ailo.algorithms.base import INPUTS
 from ailo.checkpoint import atomic_write, load_state, save_state
-from ailo.config import check_field, setting, to_dict
+from ailo.config import check_field, setting, to_dict, values_before
 from ailo.demos import Demos
 from ailo.errors import AiloError
 from ailo.evaluation import Evaluator
@@ -296,15 +296,23 @@ class Trainer:
         except (KeyError, TypeError, ValueError):
             raise AiloError("checkpoint lacks its fingerprint or counters (written by another version, or corrupt): "
                             "use a fresh --out folder") from None
+        # a setting newer than the checkpoint: the writer ran as the setting's ``before`` value does
+        before = {**{f"ppo.{k.replace('_', '-')}": v for k, v in values_before(self.cfg.ppo).items()},
+                  **{k.replace("_", "-"): v for k, v in values_before(self.params).items()}}
         now = self.fingerprint()
         for key in now:
-            if saved.get(key) != now[key]:
+            if saved.get(key, before.get(key)) != now[key]:
                 what = {"demos": "other demonstrations (--demos)", "red": "another RED (--red)"}.get(key)
                 if what:
                     raise AiloError(f"checkpoint was written with {what}: pass the files it was trained on, or a "
                                     f"fresh --out folder")
-                raise AiloError(f"checkpoint was written with {key}={_show(saved.get(key))}, this run asks "
-                                f"{key}={_show(now[key])}: pass the same options, or a fresh --out folder")
+                if key not in saved and key not in before:
+                    raise AiloError(f"checkpoint was written by a version without the setting {key}: use a fresh "
+                                    f"--out folder")
+                was = f"{key}={_show(saved.get(key, before.get(key)))}" + ("" if key in saved else " (by a version "
+                                                                             "without the setting)")
+                raise AiloError(f"checkpoint was written with {was}, this run asks {key}={_show(now[key])}: pass "
+                                f"the same options, or a fresh --out folder")
         if done > self.cfg.iterations:
             done_steps = done * self.cfg.ppo.batch_size
             raise AiloError(f"checkpoint has run {done_steps:,} env steps, more than --steps {self.cfg.steps:,}: "

@@ -377,3 +377,40 @@ def test_any_setting_override_builds_a_valid_config_or_gives_the_one_line_error(
             check(cfg)
 
     check_build()
+
+
+def test_a_checkpoint_older_than_a_setting_resumes_where_the_setting_has_its_before_value(tmp_path):
+    """A checkpoint written by a version without ``advisor-contrast`` (or ``ppo.entropy-absorbing``)
+    ran as their ``before`` values do: it resumes exactly there and is refused anywhere else."""
+    from ailo.checkpoint import load_state, save_state
+    from ailo.errors import AiloError
+    from ailo.trainer import Trainer
+    from conftest import same_rows, tiny_config
+
+    demos, red = synthetic_hopper()
+
+    def cfg(**params):
+        c = tiny_config("ailo", mismatch="heavy", iterations=3)
+        c.algo_params = params
+        return c
+
+    full = Trainer(cfg(), demos, red)
+    full.run()
+    t = Trainer(cfg(), demos, red)
+    t.step()
+    state = t.state_dict()
+    for key in ("advisor-contrast", "ppo.entropy-absorbing"):    # as the older version wrote it
+        del state["fingerprint"][key]
+    save_state(tmp_path / "ck", "trainer", state, kind="checkpoint", versioned=True)
+    old = load_state(tmp_path / "ck", "trainer", kind="checkpoint")
+    resumed = Trainer(cfg(), demos, red)
+    resumed.load_state_dict(old)
+    resumed.run()
+    same_rows(full.rows, resumed.rows)
+    with pytest.raises(AiloError, match=r"advisor-contrast=0.0 \(by a version without the setting\), this run "
+                                         r"asks advisor-contrast=0.5"):
+        Trainer(cfg(**{"advisor-contrast": 0.5}), demos, red).load_state_dict(old)
+    del old["fingerprint"]["advisor-lr"]                           # a setting without a value from before
+    with pytest.raises(AiloError, match="by a version without the setting advisor-lr"):
+        Trainer(cfg(), demos, red).load_state_dict(old)
+    t.close(), full.close(), resumed.close()

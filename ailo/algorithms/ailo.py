@@ -54,7 +54,8 @@ class AILOParams(DiscParams):
     advisor_contrast: float = setting(0.0, "Share of f_omega's fake rows that are the learner's own actions at the "
                                            "expert states, (s_e, a ~ pi(.|s_e)), beside its rollout pairs (0: Eq. 1 "
                                            "alone). They make f_omega tell the advisor's actions from the learner's at "
-                                           "the same states; the saddle point is unchanged.", min=0.0, max=0.9)
+                                           "the same states; the saddle point is unchanged.", min=0.0, max=0.9,
+                                      before=0.0)
     advisor_reward: str = setting("red", "red | constant: the advisor's reward; constant (1 everywhere) is an "
                                          "ablation that leaves only the imitation of the learner's own actions.",
                                   choices=ADVISOR_REWARDS)

@@ -317,3 +317,32 @@ def test_advice_probe_reads_no_action_effect_from_a_reward_net_blind_to_the_acti
     with pytest.raises(SystemExit) as e:
         advice_probe.main([str(tmp_path / "run")])
     assert e.value.code == 2
+
+
+def test_report_subset_keeps_the_chosen_algorithms_rows_and_curves_and_refuses_bad_input(tmp_path, capsys):
+    import csv
+
+    import report_subset
+    from ailo.stages.report import curve_file, read_report_csv
+
+    folder = tmp_path / "rep"
+    (folder / "curves").mkdir(parents=True)
+    runs = [{"row": a, "algo": a, "task": "hopper", "mismatch": "heavy:2", "seed": s, "folder": f"x/{a}{s}"}
+            for a in ("ailo", "gaifo") for s in (0, 1)]
+    with (folder / "runs.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, list(runs[0]))
+        w.writeheader()
+        w.writerows(runs)
+    for r in runs:
+        (folder / "curves" / curve_file(r)).write_text(f"env_steps,eval_normalized\n100,{r['seed']}\n")
+    report_subset.main([str(folder), "--algos", "gaifo", "--out", str(tmp_path / "sub")])
+    kept = read_report_csv(tmp_path / "sub" / "runs.csv")
+    assert [(r["algo"], r["seed"]) for r in kept] == [("gaifo", "0"), ("gaifo", "1")]
+    assert sorted(p.name for p in (tmp_path / "sub" / "curves").iterdir()) == sorted(
+        curve_file(r) for r in runs if r["algo"] == "gaifo")
+    for bad in (["--algos", "vail", "--out", str(tmp_path / "new")],        # not in the report
+                ["--algos", "gaifo", "--out", str(tmp_path / "sub")]):      # out exists
+        with pytest.raises(SystemExit) as e:
+            report_subset.main([str(folder), *bad])
+        assert e.value.code == 2
+    assert not (tmp_path / "new").exists()

@@ -391,7 +391,7 @@ def test_a_checkpoint_older_than_a_setting_resumes_where_the_setting_has_its_bef
 
     def cfg(**params):
         c = tiny_config("ailo", mismatch="heavy", iterations=3)
-        c.algo_params = params
+        c.algo_params = {"advisor-contrast": 0.0, **params}        # the older versions' computation
         return c
 
     full = Trainer(cfg(), demos, red)
@@ -413,4 +413,7 @@ def test_a_checkpoint_older_than_a_setting_resumes_where_the_setting_has_its_bef
     del old["fingerprint"]["advisor-lr"]                           # a setting without a value from before
     with pytest.raises(AiloError, match="by a version without the setting advisor-lr"):
         Trainer(cfg(), demos, red).load_state_dict(old)
+    plain = tiny_config("ailo", mismatch="heavy", iterations=3)     # today's default, 0.5, is not the old one
+    with pytest.raises(AiloError, match="advisor-contrast=0.0"):
+        Trainer(plain, demos, red).load_state_dict(load_state(tmp_path / "ck", "trainer", kind="checkpoint"))
     t.close(), full.close(), resumed.close()

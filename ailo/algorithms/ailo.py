@@ -51,11 +51,11 @@ class AILOParams(DiscParams):
     advisor_entropy: float = setting(0.0, "Weight of the advisor's entropy on the expert states, added to its "
                                           "objective (0: Eq. 4 alone).", min=0.0)
     advisor_actions: int = setting(4, "Advisor actions sampled per expert state for f_omega's real set.", min=1)
-    advisor_contrast: float = setting(0.0, "Share of f_omega's fake rows that are the learner's own actions at the "
+    advisor_contrast: float = setting(0.5, "Share of f_omega's fake rows that are the learner's own actions at the "
                                            "expert states, (s_e, a ~ pi(.|s_e)), beside its rollout pairs (0: Eq. 1 "
                                            "alone). They make f_omega tell the advisor's actions from the learner's at "
-                                           "the same states; the saddle point is unchanged.", min=0.0, max=0.9,
-                                      before=0.0)
+                                           "the same states; the saddle point is unchanged (docs/algorithms/ailo.md).",
+                                      min=0.0, max=0.9, before=0.0)
     advisor_reward: str = setting("red", "red | constant: the advisor's reward; constant (1 everywhere) is an "
                                          "ablation that leaves only the imitation of the learner's own actions.",
                                   choices=ADVISOR_REWARDS)

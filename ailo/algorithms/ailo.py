@@ -8,6 +8,8 @@ in the l-MDP (``tau``):
 2. :meth:`AILO.update_models`, step 3 (Eq. 1): the reward network ``f_omega(s, a)`` separates
    advisor pairs ``(s_e, a ~ pi~(.|s_e))`` (real) from learner pairs ``(s, a)`` of ``tau`` (fake),
    as a classifier with the R1 penalty: the learner's reward is high on pairs like the advisor's.
+   With ``advisor_contrast`` (default 0.5), that share of the fake rows is the learner's own
+   actions at the expert states, ``(s_e, a ~ pi(.|s_e))``, which only the action tells apart.
 3. :meth:`AILO.reward` (step 4): ``r_t = reward_form(f_omega(s_t, a_t))``, optimized by the shared
    MaxEnt PPO.
 4. :meth:`AILO.after_policy` (step 5, Eq. 5): the advisor's importance-sampled score-function

@@ -82,6 +82,11 @@ def _nanmean(xs) -> float:
     return float(np.mean(xs)) if xs else float("nan")
 
 
+def _keyed(prefix: str, values: dict) -> dict:
+    """Settings as the fingerprint names them: ``prefix`` + the dash-case key."""
+    return {f"{prefix}{k.replace('_', '-')}": v for k, v in values.items()}
+
+
 def _show(v) -> str:
     return ",".join(map(str, v)) if isinstance(v, (list, tuple)) else repr(v) if isinstance(v, str) else str(v)
 
@@ -268,8 +273,7 @@ class Trainer:
         content of the demonstrations and of RED."""
         ppo = to_dict(replace(self.cfg.ppo, env_workers=1))
         return {"task": self.spec.name, "mismatch": str(self.mismatch), "algo": self.cfg.algo, "seed": self.cfg.seed,
-                **{f"ppo.{k.replace('_', '-')}": v for k, v in ppo.items()},
-                **{k.replace("_", "-"): v for k, v in to_dict(self.params).items()},
+                **_keyed("ppo.", ppo), **_keyed("", to_dict(self.params)),
                 "demos": self.demos.digest() if self.demos is not None else None,
                 "red": self.red.digest() if self.red is not None else None}
 
@@ -297,8 +301,7 @@ class Trainer:
             raise AiloError("checkpoint lacks its fingerprint or counters (written by another version, or corrupt): "
                             "use a fresh --out folder") from None
         # a setting newer than the checkpoint: the writer ran as the setting's ``before`` value does
-        before = {**{f"ppo.{k.replace('_', '-')}": v for k, v in values_before(self.cfg.ppo).items()},
-                  **{k.replace("_", "-"): v for k, v in values_before(self.params).items()}}
+        before = {**_keyed("ppo.", values_before(self.cfg.ppo)), **_keyed("", values_before(self.params))}
         now = self.fingerprint()
         for key in now:
             if saved.get(key, before.get(key)) != now[key]:

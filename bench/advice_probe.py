@@ -18,7 +18,6 @@ carries none of the advisor's advice. Usage:
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -32,32 +31,19 @@ def probe(trainer, samples: int = 32, seed: int = 0) -> dict:
     low, high = trainer.vec.action_space.low, trainer.vec.action_space.high
     rng = np.random.default_rng(seed)
     rand = np.stack([algo.f.logits(s, rng.uniform(low, high, size=(len(s), len(low)))) for _ in range(samples)])
-    advisor = algo.advisor.applied_np(algo.advisor.act_np(algo.norm.normalize(s), None)[0])
-    learner = np.asarray(trainer.ppo.mean_action(s))
     return {"state_std": float(rand.mean(0).std()), "action_std": float(rand.std(0).mean()),
-            "advice": float(np.mean(algo.f.logits(s, advisor) - algo.f.logits(s, learner))),
-            "action_gap": float(np.linalg.norm(advisor - learner, axis=-1).mean())}
+            "advice": algo.advice(), "action_gap": algo.action_gap()}
 
 
 def load(run: Path):
-    """The trainer of a finished run folder, from its config and its checkpoint."""
-    from ailo.demos import load_demos
+    """The trainer of a finished AILO run folder, from its config and its checkpoint."""
     from ailo.errors import AiloError
-    from ailo.red import load_red
-    from ailo.trainer import TrainConfig, Trainer
+    from ailo.stages.common import load_run
 
-    try:
-        c = json.loads((run / "config.json").read_text())
-        cfg = TrainConfig.from_dict({**c["train"], "algo_params": c["algo_params"]})
-    except (OSError, ValueError, KeyError, TypeError) as e:
-        raise AiloError(f"{run}/config.json is missing or not a run's ({str(e).splitlines()[0][:60]}): pass a "
-                        f"run folder written by `ailo train`") from None
-    if cfg.algo != "ailo":
-        raise AiloError(f"{run} is a run of {cfg.algo!r}: pass runs of ailo")
-    trainer = Trainer(cfg, demos=load_demos(c["demos"], task=cfg.task), red=load_red(c["red"]))
-    if not trainer.resume(run / "checkpoint"):
+    trainer = load_run(run)
+    if trainer.cfg.algo != "ailo":
         trainer.close()
-        raise AiloError(f"{run}/checkpoint holds no checkpoint: pass a finished run folder")
+        raise AiloError(f"{run} is a run of {trainer.cfg.algo!r}: pass runs of ailo")
     return trainer
 
 

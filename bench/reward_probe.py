@@ -81,23 +81,17 @@ def main(argv: list[str] | None = None) -> dict:
 
     torch.set_num_threads(1)
     from ailo.checkpoint import write_json
-    from ailo.demos import read_demos
     from ailo.errors import AiloError
     from ailo.policy_io import load_policy
-    from ailo.red import load_red
+    from ailo.stages.common import load_run
     from ailo.tasks import make_env
-    from ailo.trainer import Trainer, TrainConfig
 
     try:
-        if not (args.run / "config.json").is_file():
-            raise AiloError(f"{args.run} has no config.json: pass the --out folder of an `ailo train --algo ailo` run")
-        conf = json.loads((args.run / "config.json").read_text())
-        cfg = TrainConfig.from_dict(conf["train"])
+        trainer = load_run(args.run)
+        cfg = trainer.cfg
         if cfg.algo != "ailo":
+            trainer.close()
             raise AiloError(f"{args.run} is a {cfg.algo!r} run: the probe reads AILO's f_omega, D' and RED")
-        trainer = Trainer(cfg, demos=read_demos(conf["demos"]), red=load_red(conf["red"]))
-        if not trainer.resume(args.run / "checkpoint"):
-            raise AiloError(f"{args.run}/checkpoint holds no checkpoint: train the run first")
         refs = {}
         for item in args.policy:
             name, sep, folder = item.partition("=")

@@ -30,6 +30,38 @@ def _fmt(v) -> str:
     return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.3g}"
 
 
+def load_run(folder: str | Path) -> Trainer:
+    """The trainer of a run folder written by ``ailo train``, at its last checkpoint, for scripts
+    that probe a finished run. The run's resolved settings come from its ``config.json``; a setting
+    its version did not have yet takes its ``before`` value (:func:`ailo.config.setting`), as its
+    checkpoint does on resume."""
+    import json
+
+    from ailo.algorithms import get_algorithm
+    from ailo.config import values_before
+    from ailo.demos import load_demos
+    from ailo.red import load_red
+
+    folder = Path(folder)
+    try:
+        conf = json.loads((folder / "config.json").read_text())
+        train = dict(conf["train"])
+        cls = get_algorithm(train["algo"])
+        train["ppo"] = {**values_before(PPOConfig), **train["ppo"]}
+        train["algo_params"] = {**values_before(cls.Params), **conf["algo_params"]}
+        cfg = TrainConfig.from_dict(train)
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise AiloError(f"{folder}/config.json is missing or not a run's ({str(e).splitlines()[0][:60]}): pass a "
+                        f"run folder written by `ailo train`") from None
+    demos = load_demos(conf["demos"], task=cfg.task) if conf.get("demos") else None
+    red = load_red(conf["red"]) if conf.get("red") and "red" in cls.requires else None
+    trainer = Trainer(cfg, demos=demos, red=red)
+    if not trainer.resume(folder / "checkpoint"):
+        trainer.close()
+        raise AiloError(f"{folder}/checkpoint holds no checkpoint: pass a finished run folder")
+    return trainer
+
+
 #: What a run folder holds (besides the algorithm's extra policies, e.g. ``advisor/``).
 RUN_FILES = ("policy", "best_policy", "checkpoint", "curve.csv", "metrics.json", "config.json", "diverged.json",
              "events.out.tfevents.ailo")

@@ -417,3 +417,34 @@ def test_a_checkpoint_older_than_a_setting_resumes_where_the_setting_has_its_bef
     with pytest.raises(AiloError, match="advisor-contrast=0.0"):
         Trainer(plain, demos, red).load_state_dict(load_state(tmp_path / "ck", "trainer", kind="checkpoint"))
     t.close(), full.close(), resumed.close()
+
+
+def test_load_run_reads_a_run_folder_written_before_a_setting_existed(tmp_path):
+    """``stages.common.load_run`` (what the probes use) resumes a run whose config.json and
+    checkpoint lack a setting added since, at the setting's ``before`` value."""
+    import json
+
+    from ailo.checkpoint import load_state, save_state
+    from ailo.demos import write_demos
+    from ailo.red import save_red
+    from ailo.stages.common import load_run, run_training
+    from conftest import tiny_config
+
+    demos, red = synthetic_hopper()
+    write_demos(tmp_path / "demos.h5", demos.observations, demos.next_observations, task="hopper", mismatch="none",
+                expert_return_mean=3000.0, expert_return_std=1.0, n_rollouts=1, seed=0)
+    save_red(tmp_path / "red", red)
+    cfg = tiny_config("ailo", mismatch="heavy", iterations=2)
+    cfg.algo_params = {"advisor-contrast": 0.0}
+    run_training(cfg, tmp_path / "run", demos=demos, red=red, show_progress=False,
+                 meta={"demos": str(tmp_path / "demos.h5"), "red": str(tmp_path / "red")})
+    conf = json.loads((tmp_path / "run" / "config.json").read_text())
+    del conf["algo_params"]["advisor_contrast"], conf["train"]["algo_params"]["advisor-contrast"]
+    (tmp_path / "run" / "config.json").write_text(json.dumps(conf))          # as the older version wrote them
+    ck = tmp_path / "run" / "checkpoint"
+    state = load_state(ck, "trainer", kind="checkpoint")
+    del state["fingerprint"]["advisor-contrast"]
+    save_state(ck, "trainer", state, kind="checkpoint", versioned=True)
+    t = load_run(tmp_path / "run")
+    assert t.params.advisor_contrast == 0.0 and t.iteration == 2 and t.rows == state["rows"]
+    t.close()

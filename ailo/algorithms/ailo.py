@@ -189,13 +189,18 @@ class AILO(Adversarial):
         return {**disc_metrics(st, prefix="d_state"), **disc_metrics(fs, real="advisor", prefix="f"),
                 "f_advice": self.advice()}
 
+    def mean_actions(self) -> tuple[np.ndarray, np.ndarray]:
+        """The advisor's and the learner's mean applied actions at the expert states."""
+        s = self.expert_s
+        advisor = self.advisor.applied_np(self.advisor.act_np(self.norm.normalize(s), None)[0])
+        return np.asarray(advisor), np.asarray(self.ctx.ppo.mean_action(s))
+
     def advice(self) -> float:
         """How much the learner's reward carries the advice: the mean of ``f_omega(s_e, advisor's
         mean action) - f_omega(s_e, learner's mean action)`` over the expert states (0 where f_omega
         ignores the action)."""
-        s = self.expert_s
-        adv = self.advisor.applied_np(self.advisor.act_np(self.norm.normalize(s), None)[0])
-        return float(np.mean(self.f.logits(s, adv) - self.f.logits(s, self.ctx.ppo.mean_action(s))))
+        advisor, learner = self.mean_actions()
+        return float(np.mean(self.f.logits(self.expert_s, advisor) - self.f.logits(self.expert_s, learner)))
 
     # -- step 4 ---------------------------------------------------------------------------------
     def reward(self, batch: Batch) -> np.ndarray:
@@ -239,9 +244,8 @@ class AILO(Adversarial):
     def action_gap(self) -> float:
         """Mean distance between the advisor's and the learner's mean applied actions at the expert
         states (how far the advisor's advice is from what the learner does there)."""
-        learner = self.ctx.ppo.mean_action(self.expert_s)
-        advisor = self.advisor.applied_np(self.advisor.act_np(self.norm.normalize(self.expert_s), None)[0])
-        return float(np.linalg.norm(np.asarray(learner, np.float64) - np.asarray(advisor, np.float64), axis=-1).mean())
+        advisor, learner = self.mean_actions()
+        return float(np.linalg.norm(learner.astype(np.float64) - advisor.astype(np.float64), axis=-1).mean())
 
     def extra_policies(self) -> dict:
         return {"advisor": (self.advisor, self.norm)}

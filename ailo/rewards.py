@@ -54,6 +54,7 @@ class Discriminator(nn.Module):
         self.norm = norm
         self.n_actions = n_actions
         a_width = (n_actions or act_dim) if use_action else 0
+        self.obs_dim, self.a_width = obs_dim, a_width
         self.in_dim = obs_dim * (int(use_state) + int(use_next_state)) + a_width
         self.body = mlp(self.in_dim, out_dim, hidden)
 
@@ -71,6 +72,17 @@ class Discriminator(nn.Module):
             parts.append(self.norm.normalize(np.asarray(s_next, np.float64)))
         return torch.as_tensor(np.concatenate(parts, axis=-1), dtype=torch.float32)
 
+    def input_weights(self, state: float = 1.0, action: float = 1.0, next_state: float = 1.0) -> torch.Tensor:
+        """One weight per input column of :meth:`features`, by the part of ``(s, a, s')`` it holds."""
+        parts = []
+        if self.use_state:
+            parts.append(torch.full((self.obs_dim,), float(state)))
+        if self.use_action:
+            parts.append(torch.full((self.a_width,), float(action)))
+        if self.use_next_state:
+            parts.append(torch.full((self.obs_dim,), float(next_state)))
+        return torch.cat(parts)
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.body(x).squeeze(-1)
 
@@ -87,21 +99,23 @@ class DiscStats:
     grad_penalty: float
 
 
-def r1_penalty(logit_fn, x_real: torch.Tensor) -> torch.Tensor:
-    """Zero-centred gradient penalty ``E ||grad_x logit(x_real)||^2`` (R1)."""
+def r1_penalty(logit_fn, x_real: torch.Tensor, weights: torch.Tensor | None = None) -> torch.Tensor:
+    """Zero-centred gradient penalty ``E ||grad_x logit(x_real)||^2`` (R1); ``weights``, one per
+    input column, scale each column's squared gradient (``None``: all 1)."""
     x = x_real.detach().requires_grad_(True)
     out = logit_fn(x)
     (grad,) = torch.autograd.grad(out.sum(), x, create_graph=True)
-    return grad.pow(2).sum(-1).mean()
+    sq = grad.pow(2) if weights is None else grad.pow(2) * weights
+    return sq.sum(-1).mean()
 
 
 def train_classifier(net: nn.Module, opt: torch.optim.Optimizer, x_real: torch.Tensor, x_fake: torch.Tensor,
                      updates: int, batch: int, gp_coef: float, rng: np.random.Generator,
-                     logit_fn=None, extra_loss=None) -> DiscStats:
+                     logit_fn=None, extra_loss=None, gp_weights: torch.Tensor | None = None) -> DiscStats:
     """``updates`` Adam steps of logistic regression, real=1 vs fake=0, balanced minibatches.
 
     Loss: ``BCE(real, 1) + BCE(fake, 0) + gp_coef / 2 * R1(real)`` (+ ``extra_loss(x_real, x_fake)``
-    for e.g. VAIL's bottleneck). Minibatches draw ``batch`` rows of each class with replacement, so
+    for e.g. VAIL's bottleneck); ``gp_weights`` weighs R1 per input column (:func:`r1_penalty`). Minibatches draw ``batch`` rows of each class with replacement, so
     the 50 expert rows and the thousands of learner rows weigh the same (the density-ratio trick
     needs balanced classes).
     """
@@ -112,7 +126,7 @@ def train_classifier(net: nn.Module, opt: torch.optim.Optimizer, x_real: torch.T
         xf = x_fake[torch.as_tensor(rng.integers(0, len(x_fake), batch))]
         lr_, lf_ = logit_fn(xr), logit_fn(xf)
         loss = F.softplus(-lr_).mean() + F.softplus(lf_).mean()
-        gp = r1_penalty(logit_fn, xr) if gp_coef > 0 else torch.zeros(())
+        gp = r1_penalty(logit_fn, xr, gp_weights) if gp_coef > 0 else torch.zeros(())
         total = loss + 0.5 * gp_coef * gp
         if extra_loss is not None:
             total = total + extra_loss(xr, xf)

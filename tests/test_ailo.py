@@ -282,6 +282,43 @@ def test_contrast_rows_make_f_omega_tell_the_advisors_actions_from_the_learners(
     assert advice[0.5] > advice[0.0] + 0.5, advice
 
 
+def test_r1_weights_scale_each_input_part_of_the_penalty():
+    """A weight per input column: 0 on the action leaves only the state's gradient in R1."""
+    from ailo.rewards import r1_penalty
+    torch.manual_seed(0)
+    d = Discriminator(2, 3, RunningNorm(2), use_action=True, hidden=(8,))
+    w = d.input_weights(action=0.0)
+    assert w.tolist() == [1.0, 1.0, 0.0, 0.0, 0.0]
+    x = torch.randn(64, 5)
+    x_req = x.clone().requires_grad_(True)
+    (g,) = torch.autograd.grad(d(x_req).sum(), x_req)
+    assert torch.allclose(r1_penalty(d, x, w), g[:, :2].pow(2).sum(-1).mean())
+    assert torch.allclose(r1_penalty(d, x), g.pow(2).sum(-1).mean())
+    assert torch.allclose(r1_penalty(d, x, d.input_weights()), r1_penalty(d, x))
+    assert Discriminator(2, 3, RunningNorm(2), use_next_state=True).input_weights(next_state=2.0).tolist() == [1, 1, 2, 2]
+
+
+def test_no_r1_on_the_action_lets_f_omega_carry_more_advice(hopper_demos_and_red):
+    """With R1 on f_omega's state inputs only, f_omega may be steep in the action: it scores an
+    advisor that advises a different action further above the learner's action than with R1 on all."""
+    demos, red = hopper_demos_and_red
+    advice = {}
+    for w in (1.0, 0.0):
+        c = _tiny_ailo()
+        c.algo_params = {"f-action-gp": w, "advisor-lr": 0.0, "disc-lr": 1e-3, "disc-updates": 50}
+        t = Trainer(c, demos, red)
+        assert (t.algo.f_gp_weights is None) == (w == 1.0)
+        with torch.no_grad():
+            t.algo.advisor.body[-1].bias.fill_(1.5)
+            t.algo.advisor.log_std.fill_(-2.0)
+        t.algo.advisor.sync_numpy()
+        for _ in range(4):
+            row = t.step()
+        advice[w] = row["f_advice"]
+        t.close()
+    assert advice[0.0] > advice[1.0] + 0.5, advice
+
+
 def test_lr_anneal_decays_every_own_optimizer_on_ppos_schedule_and_resumes_exactly(tmp_path, hopper_demos_and_red):
     demos, red = hopper_demos_and_red
 

@@ -58,6 +58,10 @@ class AILOParams(DiscParams):
                                            "alone). They make f_omega tell the advisor's actions from the learner's at "
                                            "the same states; the saddle point is unchanged (docs/algorithms/ailo.md).",
                                       min=0.0, max=0.9, before=0.0)
+    f_action_gp: float = setting(1.0, "Weight of f_omega's R1 penalty on its action inputs, relative to its state "
+                                      "inputs (1: gp-coef on every input; 0: no penalty on the action, so f_omega may "
+                                      "be as steep in the action as the advisor's samples make it).", min=0.0,
+                                 before=1.0)
     advisor_reward: str = setting("red", "red | constant: the advisor's reward; constant (1 everywhere) is an "
                                          "ablation that leaves only the imitation of the learner's own actions.",
                                   choices=ADVISOR_REWARDS)
@@ -153,6 +157,7 @@ class AILO(Adversarial):
         # f_omega sees the action the env applies, for advisor and learner alike
         self.f = self.discriminator(use_action=True)
         self.f_opt = self.adam(self.f, p.disc_lr)
+        self.f_gp_weights = None if p.f_action_gp == 1.0 else self.f.input_weights(action=p.f_action_gp)
         self.d_state = self.discriminator()
         self.d_state_opt = self.adam(self.d_state, p.disc_lr)
         self.expert_s = self.expert_states()
@@ -185,7 +190,8 @@ class AILO(Adversarial):
         if self.p.advisor_contrast > 0:
             s_c, a_c = self.contrast_pairs(len(s))
             s, a = np.concatenate([s, s_c]), np.concatenate([a, a_c])
-        fs = self.fit(self.f, self.f_opt, self.f.features(s_adv, a_adv), self.f.features(s, a))
+        fs = self.fit(self.f, self.f_opt, self.f.features(s_adv, a_adv), self.f.features(s, a),
+                      gp_weights=self.f_gp_weights)
         return {**disc_metrics(st, prefix="d_state"), **disc_metrics(fs, real="advisor", prefix="f"),
                 "f_advice": self.advice()}
 

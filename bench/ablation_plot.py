@@ -65,7 +65,13 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("runs_csv", nargs="+", type=Path, help="runs.csv of `ailo report` folders")
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args(argv)
-    rows = [r for p in args.runs_csv for r in csv.DictReader(p.open())]
+    from ailo.errors import AiloError
+    from ailo.stages.report import read_report_csv
+
+    try:
+        rows = [r for p in args.runs_csv for r in read_report_csv(p)]
+    except AiloError as e:
+        ap.error(str(e))
     pts = points(rows, ABLATION["task"], ABLATION["algos"], [int(s) for s in ABLATION["seeds"]])
     if not pts:
         sys.exit(f"no {ABLATION['task']} run of {ABLATION['algos']} in {', '.join(map(str, args.runs_csv))}")

@@ -11,7 +11,6 @@ The times are those measured here: one run per core, usually beside a second run
 
 from __future__ import annotations
 
-import csv
 import statistics
 import sys
 from collections import defaultdict
@@ -28,7 +27,9 @@ ABLATION_RUNS = 32
 
 
 def _last(path: Path) -> tuple[int, float] | None:
-    rows = list(csv.DictReader(open(path)))
+    from ailo.stages.report import read_report_csv
+
+    rows = read_report_csv(path)
     if not rows or not rows[-1].get("wall_time"):
         return None
     return int(float(rows[-1]["env_steps"])), float(rows[-1]["wall_time"])
@@ -99,6 +100,13 @@ def main(root: Path) -> None:
 
 
 if __name__ == "__main__":
+    from ailo.errors import AiloError
+
     if len(sys.argv) != 2 or not Path(sys.argv[1]).is_dir():
-        sys.exit("usage: python bench/compute_table.py RESULTS_DIR")
-    main(Path(sys.argv[1]))
+        print("usage: python bench/compute_table.py RESULTS_DIR", file=sys.stderr)
+        sys.exit(2)
+    try:
+        main(Path(sys.argv[1]))
+    except AiloError as e:
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(2)

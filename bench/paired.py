@@ -14,7 +14,6 @@ the base value, or with it alone, is listed as unpaired.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import sys
 from collections import defaultdict
@@ -135,8 +134,13 @@ def main(argv: list[str] | None = None) -> None:
     runs_csv = args.report / "runs.csv"
     if not runs_csv.is_file():
         ap.error(f"{runs_csv} does not exist: pass a folder written by `ailo report`")
-    with runs_csv.open(newline="") as f:
-        rows = list(csv.DictReader(f))
+    from ailo.errors import AiloError
+    from ailo.stages.report import read_report_csv
+
+    try:
+        rows = read_report_csv(runs_csv)
+    except AiloError as e:
+        ap.error(str(e))
     if missing := [k for k in ("row", "algo", "mismatch", "seed", *METRICS) if rows and k not in rows[0]]:
         ap.error(f"{runs_csv} has no column {missing[0]!r}: pass a report written by `ailo report`")
     try:

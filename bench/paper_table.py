@@ -12,7 +12,6 @@ than the spread over seeds (the larger of the two sample stds), the only case in
 
 from __future__ import annotations
 
-import csv
 import math
 import sys
 from pathlib import Path
@@ -64,7 +63,9 @@ def _cell(mean, std, digits=2) -> str:
 
 
 def main(path: str) -> None:
-    rows = list(csv.DictReader(open(path)))
+    from ailo.stages.report import read_report_csv
+
+    rows = read_report_csv(path)
     by = {}
     for r in rows:
         by[(r["task"], r["mismatch"].split(":")[0], r["algo"])] = r
@@ -103,6 +104,13 @@ def main(path: str) -> None:
 
 
 if __name__ == "__main__":
-    if len(sys.argv) != 2 or not Path(sys.argv[1]).is_file():
-        sys.exit("usage: python bench/paper_table.py REPORT/table.csv")
-    main(sys.argv[1])
+    from ailo.errors import AiloError
+
+    if len(sys.argv) != 2:
+        print("usage: python bench/paper_table.py REPORT/table.csv", file=sys.stderr)
+        sys.exit(2)
+    try:
+        main(sys.argv[1])
+    except AiloError as e:
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(2)

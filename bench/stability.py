@@ -13,7 +13,6 @@ of the training episodes (the stochastic policy PPO learns from). Means over run
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 import statistics
 import sys
@@ -24,7 +23,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
 def run_stats(path: Path, after: int, margin: float) -> dict | None:
-    rows = [r for r in csv.DictReader(path.open()) if r.get("eval_normalized")]
+    from ailo.stages.report import read_report_csv
+
+    rows = [r for r in read_report_csv(path) if r.get("eval_normalized")]
     if not rows:
         return None
     ev = [float(r["eval_normalized"]) for r in rows]
@@ -52,14 +53,18 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--after", type=int, default=500_000, help="late = evaluations after this many env steps")
     ap.add_argument("--margin", type=float, default=0.2, help="normalized return below the best so far")
     args = ap.parse_args(argv)
+    from ailo.errors import AiloError
     from ailo.stages.report import report_curves
 
     groups = defaultdict(list)
-    for grid in args.grids:
-        for r, curve in report_curves(args.results / grid):
-            got = run_stats(curve, args.after, args.margin)
-            if got:
-                groups[(grid, r["task"], r["mismatch"], r["row"])].append(got)
+    try:
+        for grid in args.grids:
+            for r, curve in report_curves(args.results / grid):
+                got = run_stats(curve, args.after, args.margin)
+                if got:
+                    groups[(grid, r["task"], r["mismatch"], r["row"])].append(got)
+    except AiloError as e:
+        ap.error(str(e))
     print(f"Command: `python bench/stability.py {args.results} --grids {' '.join(args.grids)}` "
           f"(late = after {args.after:,} env steps; margin {args.margin}). Normalized returns; means over runs.\n")
     print("| grid | task | mismatch | algorithm | runs | peak | final | peak - final | late evaluations "

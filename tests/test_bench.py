@@ -346,3 +346,29 @@ def test_report_subset_keeps_the_chosen_algorithms_rows_and_curves_and_refuses_b
             report_subset.main([str(folder), *bad])
         assert e.value.code == 2
     assert not (tmp_path / "new").exists()
+
+
+def test_bench_tables_refuse_a_corrupt_report_csv_with_one_line(tmp_path, capsys):
+    """Every script that reads committed reports exits 2 with one line on undecodable bytes."""
+    import subprocess
+
+    import ablation_plot
+    import paired
+    import stability
+
+    rep = tmp_path / "grid"
+    (rep / "curves").mkdir(parents=True)
+    (rep / "runs.csv").write_bytes(b"row,algo\n\xff\xfe,1\n")
+    (rep / "table.csv").write_bytes(b"task,algo\n\xff\xfe,1\n")
+    calls = [(stability.main, [str(tmp_path), "--grids", "grid"]),
+             (paired.main, [str(rep), "--setting", "advisor-lr", "--base", "0.001"]),
+             (ablation_plot.main, [str(rep / "runs.csv"), "--out", str(tmp_path / "out")])]
+    for main, argv in calls:
+        with pytest.raises(SystemExit) as e:
+            main(argv)
+        assert e.value.code == 2 and "corrupt" in capsys.readouterr().err, main
+    assert not (tmp_path / "out").exists()
+    bench = Path(__file__).resolve().parents[1] / "bench"
+    for script, arg in (("paper_table.py", rep / "table.csv"), ("compute_table.py", tmp_path)):
+        out = subprocess.run([sys.executable, str(bench / script), str(arg)], capture_output=True, text=True)
+        assert out.returncode == 2 and "corrupt" in out.stderr and len(out.stderr.strip().splitlines()) == 1, out.stderr

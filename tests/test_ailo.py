@@ -258,27 +258,36 @@ def test_seeded_ailo_run_repeats_exactly_and_resumes_exactly(tmp_path, hopper_de
         assert key in row and np.isfinite(row[key]), key
 
 
+def _advice_of_a_distinct_advisor(demos, red, params: dict, check=None) -> float:
+    """``f_advice`` after 4 iterations with a frozen advisor that advises a clearly different
+    action; ``check(trainer)`` runs before them."""
+    c = _tiny_ailo()
+    c.algo_params = {"advisor-lr": 0.0, "disc-lr": 1e-3, "disc-updates": 50, **params}
+    t = Trainer(c, demos, red)
+    with torch.no_grad():
+        t.algo.advisor.body[-1].bias.fill_(1.5)
+        t.algo.advisor.log_std.fill_(-2.0)
+    t.algo.advisor.sync_numpy()
+    if check:
+        check(t)
+    for _ in range(4):
+        row = t.step()
+    t.close()
+    return row["f_advice"]
+
+
 def test_contrast_rows_make_f_omega_tell_the_advisors_actions_from_the_learners(hopper_demos_and_red):
     """With the learner's own actions at the expert states among f_omega's fake rows, f_omega must
     use the action there; without them the states alone separate advisor from learner pairs."""
     demos, red = hopper_demos_and_red
-    advice = {}
-    for k in (0.0, 0.5):
-        c = _tiny_ailo()
-        c.algo_params = {"advisor-contrast": k, "advisor-lr": 0.0, "disc-lr": 1e-3, "disc-updates": 50}
-        t = Trainer(c, demos, red)
-        with torch.no_grad():                       # an advisor that advises a clearly different action
-            t.algo.advisor.body[-1].bias.fill_(1.5)
-            t.algo.advisor.log_std.fill_(-2.0)
-        t.algo.advisor.sync_numpy()
-        if k:
-            s, a = t.algo.contrast_pairs(1000)
-            assert s.shape == (1000, demos.observations.shape[1]) and a.shape == (1000, 3)
-            assert np.isin(s[:, 0], t.algo.expert_s[:, 0]).all() and np.abs(a).max() <= 1.0
-        for _ in range(4):
-            row = t.step()
-        advice[k] = row["f_advice"]
-        t.close()
+
+    def contrast_rows(t):
+        s, a = t.algo.contrast_pairs(1000)
+        assert s.shape == (1000, demos.observations.shape[1]) and a.shape == (1000, 3)
+        assert np.isin(s[:, 0], t.algo.expert_s[:, 0]).all() and np.abs(a).max() <= 1.0
+
+    advice = {k: _advice_of_a_distinct_advisor(demos, red, {"advisor-contrast": k}, contrast_rows if k else None)
+              for k in (0.0, 0.5)}
     assert advice[0.5] > advice[0.0] + 0.5, advice
 
 
@@ -302,20 +311,13 @@ def test_no_r1_on_the_action_lets_f_omega_carry_more_advice(hopper_demos_and_red
     """With R1 on f_omega's state inputs only, f_omega may be steep in the action: it scores an
     advisor that advises a different action further above the learner's action than with R1 on all."""
     demos, red = hopper_demos_and_red
-    advice = {}
-    for w in (1.0, 0.0):
-        c = _tiny_ailo()
-        c.algo_params = {"f-action-gp": w, "advisor-lr": 0.0, "disc-lr": 1e-3, "disc-updates": 50}
-        t = Trainer(c, demos, red)
-        assert (t.algo.f_gp_weights is None) == (w == 1.0)
-        with torch.no_grad():
-            t.algo.advisor.body[-1].bias.fill_(1.5)
-            t.algo.advisor.log_std.fill_(-2.0)
-        t.algo.advisor.sync_numpy()
-        for _ in range(4):
-            row = t.step()
-        advice[w] = row["f_advice"]
-        t.close()
+
+    def weights(w):
+        def check(t):
+            assert (t.algo.f_gp_weights is None) == (w == 1.0), w       # 1: the old computation, unweighted
+        return check
+
+    advice = {w: _advice_of_a_distinct_advisor(demos, red, {"f-action-gp": w}, weights(w)) for w in (1.0, 0.0)}
     assert advice[0.0] > advice[1.0] + 0.5, advice
 
 

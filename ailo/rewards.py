@@ -115,9 +115,9 @@ def train_classifier(net: nn.Module, opt: torch.optim.Optimizer, x_real: torch.T
     """``updates`` Adam steps of logistic regression, real=1 vs fake=0, balanced minibatches.
 
     Loss: ``BCE(real, 1) + BCE(fake, 0) + gp_coef / 2 * R1(real)`` (+ ``extra_loss(x_real, x_fake)``
-    for e.g. VAIL's bottleneck); ``gp_weights`` weighs R1 per input column (:func:`r1_penalty`). Minibatches draw ``batch`` rows of each class with replacement, so
-    the 50 expert rows and the thousands of learner rows weigh the same (the density-ratio trick
-    needs balanced classes).
+    for e.g. VAIL's bottleneck); ``gp_weights`` weighs R1 per input column (:func:`r1_penalty`).
+    Minibatches draw ``batch`` rows of each class with replacement, so the 50 expert rows and the
+    thousands of learner rows weigh the same (the density-ratio trick needs balanced classes).
     """
     logit_fn = logit_fn or net
     totals = np.zeros(4)

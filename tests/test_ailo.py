@@ -304,7 +304,8 @@ def test_r1_weights_scale_each_input_part_of_the_penalty():
     assert torch.allclose(r1_penalty(d, x, w), g[:, :2].pow(2).sum(-1).mean())
     assert torch.allclose(r1_penalty(d, x), g.pow(2).sum(-1).mean())
     assert torch.allclose(r1_penalty(d, x, d.input_weights()), r1_penalty(d, x))
-    assert Discriminator(2, 3, RunningNorm(2), use_next_state=True).input_weights(next_state=2.0).tolist() == [1, 1, 2, 2]
+    d_next = Discriminator(2, 3, RunningNorm(2), use_next_state=True)
+    assert d_next.input_weights(next_state=2.0).tolist() == [1, 1, 2, 2]
 
 
 def test_no_r1_on_the_action_lets_f_omega_carry_more_advice(hopper_demos_and_red):

@@ -13,7 +13,7 @@ fingerprint of those libraries' arithmetic (:func:`fingerprint`) is pinned besid
 it matches, every pinned number must match to a relative 1e-4 (on the machine that wrote the
 pins, exactly: ``max_rel_diff`` prints 0). Where it differs, the arithmetic itself rounds
 otherwise there, a seeded run drifts chaotically by its third iteration (an evaluation episode
-one step longer), and only the first iteration is held to a relative 1e-3 (absolute 1e-6 for
+a few steps longer), and only the first iteration is held to a relative 1e-3 (absolute 1e-6 for
 numbers near 0, such as PPO's surrogate loss).
 """
 

@@ -5,6 +5,7 @@ import torch
 from ailo.algorithms.ailo import AILO, AILOParams, advisor_awr_loss, advisor_surrogate, importance_weights
 from ailo.algorithms.base import Context
 from ailo.demos import Demos
+from ailo.errors import AiloError
 from ailo.gridworld import GridWorld
 from ailo.nets import GaussianPolicy, RunningNorm, SquashedGaussianPolicy
 from ailo.ppo import MaxEntPPO, PPOConfig
@@ -379,3 +380,29 @@ def test_learner_visits_the_expert_states_in_the_grid_world(tmp_path):
     expert_cells = {(i, i) for i in range(1, env.size)}
     assert expert_cells <= visited                   # every expert state, the goal included
     assert successes >= 10                           # a uniform policy without diagonals: ~0 of 50
+
+
+def test_reset_advisor_raises_eq4_by_stepping_from_the_expert_states(hopper_demos_and_red):
+    """advisor-update=reset: the advisor's on-policy estimate of Eq. 4 (mean r_RED one l-MDP step
+    after its sampled actions at the expert states) rises; a task it cannot reset is refused."""
+    demos, red = hopper_demos_and_red
+    c = _tiny_ailo()
+    c.algo_params = {"advisor-update": "reset"}
+    t = Trainer(c, demos, red)
+    torch.manual_seed(0)
+    first = np.mean([t.algo.reset_update()["advisor_objective"] for _ in range(3)])
+    for _ in range(24):
+        row = t.algo.reset_update()
+    last = np.mean([t.algo.reset_update()["advisor_objective"] for _ in range(3)])
+    assert row["advisor_reset_steps"] == len(t.algo.expert_s) * 4
+    assert last > first + 0.04, (first, last)
+    assert "advisor_objective" in t.step()
+    t.close()
+    c.algo_params = {"advisor-update": "reset", "advisor-actions": 1}
+    with pytest.raises(AiloError, match="advisor-actions >= 2"):
+        Trainer(c, demos, red)
+    grid = GridWorld()
+    ctx = Context(None, grid.observation_space, grid.action_space, np.random.default_rng(0), torch.Generator(),
+                  _grid_demos(), None)
+    with pytest.raises(AiloError, match="does not allow"):
+        AILO(ctx, AILOParams(advisor_update="reset"))

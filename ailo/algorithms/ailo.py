@@ -15,7 +15,9 @@ in the l-MDP (``tau``):
 4. :meth:`AILO.after_policy` (step 5, Eq. 5): the advisor's importance-sampled score-function
    gradient ``E_tau[ w(s,a) (r_RED(s,s') - b) grad log pi~(a|s) ]`` with
    ``w = D'(s)/(1-D'(s)) * pi~(a|s)/pi(a|s)`` over the applied action, self-normalized and
-   truncated from above, and ``b`` the weighted mean of r_RED (:func:`advisor_surrogate`).
+   truncated from above, and ``b`` the weighted mean of r_RED (:func:`advisor_surrogate`). The
+   default estimator is advantage-weighted regression (:func:`advisor_awr_loss`); ``reset``, a
+   privileged diagnostic, optimizes Eq. 4 by stepping the simulator from the expert states.
 
 docs/algorithms/ailo.md gives each equation's function, the choices the paper leaves open and why.
 """
@@ -36,7 +38,7 @@ from ailo.rollout import Batch
 
 IS_MODES = ("self-normalized", "clipped", "plain")
 ADVANTAGES = ("centered", "standardized", "none")
-ADVISOR_UPDATES = ("awr", "pg")
+ADVISOR_UPDATES = ("awr", "pg", "reset")
 ADVISOR_REWARDS = ("red", "constant")
 
 
@@ -52,7 +54,8 @@ class AILOParams(DiscParams):
     advisor_log_std_min: float = setting(-2.5, "Floor of the advisor's log-std.", max=2.0)
     advisor_entropy: float = setting(0.0, "Weight of the advisor's entropy on the expert states, added to its "
                                           "objective (0: Eq. 4 alone).", min=0.0)
-    advisor_actions: int = setting(4, "Advisor actions sampled per expert state for f_omega's real set.", min=1)
+    advisor_actions: int = setting(4, "Advisor actions sampled per expert state for f_omega's real set (and, with "
+                                      "advisor-update=reset, per expert state in the advisor's update).", min=1)
     advisor_contrast: float = setting(0.5, "Share of f_omega's fake rows that are the learner's own actions at the "
                                            "expert states, (s_e, a ~ pi(.|s_e)), beside its rollout pairs (0: Eq. 1 "
                                            "alone). They make f_omega tell the advisor's actions from the learner's at "
@@ -65,14 +68,18 @@ class AILOParams(DiscParams):
     advisor_reward: str = setting("red", "red | constant: the advisor's reward; constant (1 everywhere) is an "
                                          "ablation that leaves only the imitation of the learner's own actions.",
                                   choices=ADVISOR_REWARDS)
-    advisor_update: str = setting("awr", "awr | pg: awr maximizes Eq. 4 with a KL penalty toward the learner, "
-                                         "E[r_RED] - beta KL(pi~ || pi), by advantage-weighted regression onto the "
-                                         "learner's actions; pg is Eq. 5's importance-sampled policy gradient.",
+    advisor_update: str = setting("awr", "awr | pg | reset: awr maximizes Eq. 4 with a KL penalty toward the "
+                                         "learner, E[r_RED] - beta KL(pi~ || pi), by advantage-weighted regression "
+                                         "onto the learner's actions; pg is Eq. 5's importance-sampled policy "
+                                         "gradient; reset (a privileged diagnostic: the paper's setting allows no "
+                                         "resets) maximizes Eq. 4 itself, stepping the l-MDP simulator once from each "
+                                         "expert state with advisor-actions samples of the advisor.",
                                   choices=ADVISOR_UPDATES)
     advisor_temperature: float = setting(1.0, "beta of awr, in units of the weighted std of r_RED over the rollout.",
                                          min=0.0, min_exclusive=True)
-    advisor_advantage: str = setting("centered", "pg only: what multiplies grad log pi~: centered (r_RED minus its "
-                                                 "weighted mean), standardized (also divided by its std) or none.",
+    advisor_advantage: str = setting("centered", "pg and reset: what multiplies grad log pi~: centered (r_RED minus "
+                                                 "its weighted mean, or its state's mean with reset), standardized "
+                                                 "(also divided by its std) or none.",
                                      choices=ADVANTAGES)
     is_weights: str = setting("self-normalized", "Importance weights: self-normalized, clipped or plain.",
                               choices=IS_MODES)
@@ -152,6 +159,17 @@ class AILO(Adversarial):
 
     def build(self) -> None:
         p, ctx = self.p, self.ctx
+        if p.advisor_update == "reset":
+            task = ctx.task
+            if task is None or task.obs_qpos_skip is None or ctx.make_env is None:
+                raise AiloError(f"advisor-update=reset puts the simulator into expert states, which task "
+                                f"{getattr(task, 'name', None)!r} does not allow: use advisor-update=awr")
+            if p.advisor_reward != "red":
+                raise AiloError("advisor-update=reset with a constant advisor reward leaves nothing to compare, so "
+                                "the advisor would not move: use advisor-lr=0 for a frozen advisor")
+            if p.advisor_actions < 2 and p.advisor_advantage != "none":
+                raise AiloError("advisor-update=reset compares the advisor's actions at each expert state, so it "
+                                "needs advisor-actions >= 2: pass --param ailo.advisor-actions=4")
         self.advisor = make_policy(ctx.obs_space, ctx.act_space, p.advisor_hidden, ctx.policy_kind)
         self.advisor_opt = self.adam(self.advisor, p.advisor_lr)
         # f_omega sees the action the env applies, for advisor and learner alike
@@ -219,10 +237,23 @@ class AILO(Adversarial):
         r_red = torch.as_tensor(self.red.score(s, s2), dtype=torch.float32)
         signal = r_red if p.advisor_reward == "red" else torch.ones_like(r_red)
         log_ratio = torch.as_tensor(self.d_state.logits(s), dtype=torch.float32)
+        if p.advisor_update == "reset":
+            stats = self.reset_update()
+        else:
+            stats = self.rollout_update(batch, signal, log_ratio)
+        out = {"red_learner": float(r_red.mean()), "red_learner_max": float(r_red.max()),
+               "state_log_ratio_mean": float(log_ratio.mean()), **stats,
+               "advisor_action_gap": self.action_gap()}
+        if hasattr(self.advisor, "log_std"):
+            out["advisor_log_std"] = float(self.advisor.log_std.detach().mean())
+        return out
+
+    def rollout_update(self, batch: Batch, signal: torch.Tensor, log_ratio: torch.Tensor) -> dict:
+        """``awr`` and ``pg``: the advisor's update estimated from the learner's rollout."""
+        p = self.p
         logp_beh = torch.as_tensor(batch.flat("logp_applied"), dtype=torch.float32)
-        obs_t = torch.as_tensor(self.norm.normalize(s), dtype=torch.float32)
+        obs_t = torch.as_tensor(self.norm.normalize(batch.flat("obs")), dtype=torch.float32)
         raw_t = torch.as_tensor(batch.flat("raw"), dtype=torch.float32)
-        stats: dict = {}
         for _ in range(p.advisor_updates):
             logp_adv = self.advisor.log_prob_applied(obs_t, raw_t)
             if p.advisor_update == "awr":
@@ -231,21 +262,62 @@ class AILO(Adversarial):
             else:
                 loss, stats = advisor_surrogate(logp_adv, logp_beh, log_ratio, signal, p.is_weights, p.is_clip,
                                                 p.advisor_advantage)
-            if p.advisor_entropy > 0:
-                loss = loss - p.advisor_entropy * self.advisor.mean_entropy(self.expert_t, self.ctx.torch_gen)
-            self.advisor_opt.zero_grad(set_to_none=True)
-            loss.backward()
-            self.advisor_opt.step()
-            if hasattr(self.advisor, "log_std"):
-                with torch.no_grad():
-                    self.advisor.log_std.clamp_(min=p.advisor_log_std_min)
+            self.advisor_step(loss)
         self.advisor.sync_numpy()
-        out = {"red_learner": float(r_red.mean()), "red_learner_max": float(r_red.max()),
-               "state_log_ratio_mean": float(log_ratio.mean()), "advisor_loss": float(loss.detach()), **stats,
-               "advisor_action_gap": self.action_gap()}
+        return {"advisor_loss": float(loss.detach()), **stats}
+
+    def advisor_step(self, loss: torch.Tensor) -> None:
+        """One Adam step of the advisor on ``loss`` (plus its entropy bonus), its log-std floored."""
+        p = self.p
+        if p.advisor_entropy > 0:
+            loss = loss - p.advisor_entropy * self.advisor.mean_entropy(self.expert_t, self.ctx.torch_gen)
+        self.advisor_opt.zero_grad(set_to_none=True)
+        loss.backward()
+        self.advisor_opt.step()
         if hasattr(self.advisor, "log_std"):
-            out["advisor_log_std"] = float(self.advisor.log_std.detach().mean())
-        return out
+            with torch.no_grad():
+                self.advisor.log_std.clamp_(min=p.advisor_log_std_min)
+
+    def reset_update(self) -> dict:
+        """``advisor-update=reset``: Eq. 4 by simulation instead of importance sampling. Put the l-MDP
+        into each expert state, step once with ``advisor-actions`` samples of the advisor, and score
+        each ``(s_e, s')`` with r_RED. The score-function gradient uses each state's mean score as its
+        baseline (``advisor-advantage``); the ``advisor-updates`` Adam steps reuse the samples through
+        the ratio ``pi~(a|s) / pi~_old(a|s)``, so the first step is exactly the on-policy gradient."""
+        p = self.p
+        s = np.repeat(self.expert_s, p.advisor_actions, axis=0)
+        obs = self.norm.normalize(s)
+        raw, _ = self.advisor.act_np(obs, self.ctx.rng)
+        r = self.red.score(s, self.step_from(s, self.advisor.applied_np(raw).reshape(len(s), -1)))
+        per_state = r.reshape(-1, p.advisor_actions)
+        if p.advisor_advantage == "none":
+            adv = per_state
+        else:
+            adv = per_state - per_state.mean(1, keepdims=True)
+            if p.advisor_advantage == "standardized":
+                adv = adv / max(float(adv.std()), 1e-12)
+        obs_t, raw_t = torch.as_tensor(obs, dtype=torch.float32), torch.as_tensor(raw, dtype=torch.float32)
+        adv_t = torch.as_tensor(adv.reshape(-1), dtype=torch.float32)
+        with torch.no_grad():
+            logp_old = self.advisor.log_prob_applied(obs_t, raw_t)
+        for _ in range(p.advisor_updates):
+            loss = -(torch.exp(self.advisor.log_prob_applied(obs_t, raw_t) - logp_old) * adv_t).mean()
+            self.advisor_step(loss)
+        self.advisor.sync_numpy()
+        return {"advisor_loss": float(loss.detach()), "advisor_objective": float(r.mean()),
+                "advisor_reset_steps": len(s)}
+
+    def step_from(self, s_e: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """The l-MDP's next observation after ``actions[i]`` from the state of observation ``s_e[i]``."""
+        if getattr(self, "_probe_env", None) is None:
+            self._probe_env = self.ctx.make_env()
+            self._probe_env.reset(seed=0)
+        env, task = self._probe_env, self.ctx.task
+        nxt = []
+        for s, a in zip(s_e, actions):
+            set_state_from_obs(env, task, s)
+            nxt.append(env.step(a)[0])
+        return np.array(nxt)
 
     def action_gap(self) -> float:
         """Mean distance between the advisor's and the learner's mean applied actions at the expert
@@ -270,19 +342,11 @@ class AILO(Adversarial):
         task = self.ctx.task
         if task is None or task.obs_qpos_skip is None or self.ctx.make_env is None:
             return {}
-        if getattr(self, "_probe_env", None) is None:
-            self._probe_env = self.ctx.make_env()
-            self._probe_env.reset(seed=0)
-        env, demos = self._probe_env, self.ctx.demos
-        s_e = np.asarray(demos.observations, np.float64)
+        s_e = np.asarray(self.ctx.demos.observations, np.float64)
         out = {}
         for name, (pol, normalize) in policies.items():
             act = pol.applied_np(pol.act_np(normalize(s_e), None)[0])
-            nxt = []
-            for s, a in zip(s_e, act):
-                set_state_from_obs(env, task, s)
-                nxt.append(env.step(a)[0])
-            out[f"{name}_red_onestep"] = float(self.red.score(s_e, np.array(nxt)).mean())
+            out[f"{name}_red_onestep"] = float(self.red.score(s_e, self.step_from(s_e, act)).mean())
         return out
 
 __all__ = ["AILO", "AILOParams", "advisor_awr_loss", "advisor_surrogate", "importance_weights"]

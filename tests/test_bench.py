@@ -372,3 +372,40 @@ def test_bench_tables_refuse_a_corrupt_report_csv_with_one_line(tmp_path, capsys
     for script, arg in (("paper_table.py", rep / "table.csv"), ("compute_table.py", tmp_path)):
         out = subprocess.run([sys.executable, str(bench / script), str(arg)], capture_output=True, text=True)
         assert out.returncode == 2 and "corrupt" in out.stderr and len(out.stderr.strip().splitlines()) == 1, out.stderr
+
+
+def test_eq4_probe_finds_actions_at_least_as_good_as_every_policys_and_refuses_bad_input(tmp_path, capsys,
+                                                                                          monkeypatch):
+    import advice_probe
+    import eq4_probe
+    import numpy as np
+
+    from ailo.policy_io import load_policy, save_policy
+    from ailo.trainer import Trainer
+    from conftest import synthetic_hopper, tiny_config
+
+    demos, red = synthetic_hopper()
+    t = Trainer(tiny_config("ailo", mismatch="heavy", iterations=1), demos, red)
+    t.run()
+    save_policy(tmp_path / "expert", t.algo.advisor, t.algo.norm, {})
+    score, dist = eq4_probe.probe(t, load_policy(tmp_path / "expert"))
+    t.close()
+    assert all(0.0 <= v <= 1.0 for v in score.values()), score
+    assert score["best"] >= max(score[k] for k in ("learner", "advisor", "zero", "uniform", "expert")), score
+    assert score["expert"] == pytest.approx(score["advisor"]) and dist["advisor"] == pytest.approx(0.0, abs=1e-9)
+    assert dist["learner"] > 0
+    # the search itself: a separable score peaked inside the box
+    peak = np.array([0.3, -0.5])
+    found = eq4_probe.cem(lambda a: -((a - peak) ** 2).sum(1), 4, -np.ones(2), np.ones(2), np.random.default_rng(0))
+    assert np.abs(found - peak).max() < 0.05
+    (tmp_path / "run").mkdir()
+    for bad in ([str(tmp_path / "run")], [str(tmp_path / "run"), "--expert", str(tmp_path / "none")]):
+        with pytest.raises(SystemExit) as e:
+            eq4_probe.main(bad)
+        assert e.value.code == 2
+    capsys.readouterr()
+    t = Trainer(tiny_config("ailo", mismatch="heavy", iterations=1), demos, red)
+    monkeypatch.setattr(advice_probe, "load", lambda run: t)
+    eq4_probe.main([str(tmp_path / "run"), "--expert", str(tmp_path / "expert")])
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith(f"| {tmp_path.name}/run |")]
+    assert len(rows) == 2 and len(rows[0].split("|")) == 9 and len(rows[1].split("|")) == 7, rows

@@ -74,6 +74,11 @@ class RunningNorm:
         self.var = np.maximum(self.var, float(min_std) ** 2)
         self._refresh()
 
+    @property
+    def std(self) -> np.ndarray:
+        """``sqrt(var + eps)``: the scale :meth:`normalize` divides by."""
+        return 1.0 / self._inv_std
+
     def normalize(self, x: np.ndarray) -> np.ndarray:
         z = (x - self.mean) * self._inv_std
         np.minimum(z, self.clip, out=z)

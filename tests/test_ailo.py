@@ -390,13 +390,12 @@ def test_reset_advisor_raises_eq4_by_stepping_from_the_expert_states(hopper_demo
     c.algo_params = {"advisor-update": "reset"}
     t = Trainer(c, demos, red)
     torch.manual_seed(0)
-    first = np.mean([t.algo.reset_update()["advisor_objective"] for _ in range(3)])
+    first = np.mean([t.algo.one_step_update(t.algo.step_from)["advisor_objective"] for _ in range(3)])
     for _ in range(24):
-        row = t.algo.reset_update()
-    last = np.mean([t.algo.reset_update()["advisor_objective"] for _ in range(3)])
-    assert row["advisor_reset_steps"] == len(t.algo.expert_s) * 4
+        t.algo.one_step_update(t.algo.step_from)
+    last = np.mean([t.algo.one_step_update(t.algo.step_from)["advisor_objective"] for _ in range(3)])
     assert last > first + 0.04, (first, last)
-    assert "advisor_objective" in t.step()
+    assert t.step()["advisor_reset_steps"] == len(t.algo.expert_s) * 4
     t.close()
     c.algo_params = {"advisor-update": "reset", "advisor-actions": 1}
     with pytest.raises(AiloError, match="advisor-actions >= 2"):
@@ -406,3 +405,31 @@ def test_reset_advisor_raises_eq4_by_stepping_from_the_expert_states(hopper_demo
                   _grid_demos(), None)
     with pytest.raises(AiloError, match="does not allow"):
         AILO(ctx, AILOParams(advisor_update="reset"))
+
+
+def test_model_advisor_fits_the_learners_dynamics_and_resumes_exactly(tmp_path, hopper_demos_and_red):
+    """advisor-update=model: the dynamics model's error on the rollouts falls, it is part of the
+    checkpoint (a resumed run repeats the uninterrupted one), and the probe reports its error at
+    the expert states."""
+    demos, red = hopper_demos_and_red
+
+    def config():
+        c = tiny_config("ailo", mismatch="heavy", iterations=4, eval_every=4)
+        c.algo_params = {"advisor-update": "model", "model-epochs": 30}
+        return c
+
+    a = Trainer(config(), demos, red)
+    a.run()
+    assert "dyn" in a.algo.state_dict() and "dyn_opt" in a.algo.state_dict()
+    losses = [r["model_loss"] for r in a.rows]
+    assert losses[-1] < losses[0] / 2, losses
+    assert a.rows[-1]["model_error_advisor"] >= 0 and "advisor_objective" in a.rows[-1]
+    b = Trainer(config(), demos, red)
+    b.step()
+    b.save_checkpoint(tmp_path / "ck")
+    c = Trainer(config(), demos, red)
+    c.resume(tmp_path / "ck")
+    c.run()
+    same_rows(a.rows, c.rows)
+    for t in (a, b, c):
+        t.close()

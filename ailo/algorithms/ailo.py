@@ -16,8 +16,9 @@ in the l-MDP (``tau``):
    gradient ``E_tau[ w(s,a) (r_RED(s,s') - b) grad log pi~(a|s) ]`` with
    ``w = D'(s)/(1-D'(s)) * pi~(a|s)/pi(a|s)`` over the applied action, self-normalized and
    truncated from above, and ``b`` the weighted mean of r_RED (:func:`advisor_surrogate`). The
-   default estimator is advantage-weighted regression (:func:`advisor_awr_loss`); ``reset``, a
-   privileged diagnostic, optimizes Eq. 4 by stepping the simulator from the expert states.
+   default estimator is advantage-weighted regression (:func:`advisor_awr_loss`); ``model``
+   optimizes Eq. 4 through a dynamics model fit to the learner's transitions, and ``reset`` (a
+   privileged diagnostic) through the simulator put into the expert states.
 
 docs/algorithms/ailo.md gives each equation's function, the choices the paper leaves open and why.
 """
@@ -31,6 +32,7 @@ import torch
 
 from ailo.algorithms.adversarial import Adversarial, DiscParams, disc_metrics
 from ailo.config import setting
+from ailo.dynamics import DynamicsModel
 from ailo.errors import AiloError
 from ailo.nets import make_policy
 from ailo.tasks import set_state_from_obs
@@ -38,7 +40,7 @@ from ailo.rollout import Batch
 
 IS_MODES = ("self-normalized", "clipped", "plain")
 ADVANTAGES = ("centered", "standardized", "none")
-ADVISOR_UPDATES = ("awr", "pg", "reset")
+ADVISOR_UPDATES = ("awr", "pg", "reset", "model")
 ADVISOR_REWARDS = ("red", "constant")
 
 
@@ -55,7 +57,8 @@ class AILOParams(DiscParams):
     advisor_entropy: float = setting(0.0, "Weight of the advisor's entropy on the expert states, added to its "
                                           "objective (0: Eq. 4 alone).", min=0.0)
     advisor_actions: int = setting(4, "Advisor actions sampled per expert state for f_omega's real set (and, with "
-                                      "advisor-update=reset, per expert state in the advisor's update).", min=1)
+                                      "advisor-update=model or reset, per expert state in the advisor's update).",
+                                   min=1)
     advisor_contrast: float = setting(0.5, "Share of f_omega's fake rows that are the learner's own actions at the "
                                            "expert states, (s_e, a ~ pi(.|s_e)), beside its rollout pairs (0: Eq. 1 "
                                            "alone). They make f_omega tell the advisor's actions from the learner's at "
@@ -68,18 +71,23 @@ class AILOParams(DiscParams):
     advisor_reward: str = setting("red", "red | constant: the advisor's reward; constant (1 everywhere) is an "
                                          "ablation that leaves only the imitation of the learner's own actions.",
                                   choices=ADVISOR_REWARDS)
-    advisor_update: str = setting("awr", "awr | pg | reset: awr maximizes Eq. 4 with a KL penalty toward the "
-                                         "learner, E[r_RED] - beta KL(pi~ || pi), by advantage-weighted regression "
-                                         "onto the learner's actions; pg is Eq. 5's importance-sampled policy "
-                                         "gradient; reset (a privileged diagnostic: the paper's setting allows no "
-                                         "resets) maximizes Eq. 4 itself, stepping the l-MDP simulator once from each "
-                                         "expert state with advisor-actions samples of the advisor.",
+    advisor_update: str = setting("awr", "awr | pg | model | reset: awr maximizes Eq. 4 with a KL penalty toward "
+                                         "the learner, E[r_RED] - beta KL(pi~ || pi), by advantage-weighted "
+                                         "regression onto the learner's actions; pg is Eq. 5's importance-sampled "
+                                         "policy gradient; model maximizes Eq. 4 itself through a one-step dynamics "
+                                         "model fit to the learner's transitions, scoring advisor-actions samples "
+                                         "of the advisor at each expert state; reset does the same with the l-MDP "
+                                         "simulator put into the expert states (a privileged diagnostic: the "
+                                         "paper's setting allows no resets).",
                                   choices=ADVISOR_UPDATES)
+    model_hidden: tuple = setting((128, 128), "model only: hidden layers of the dynamics model (tanh).", min=1)
+    model_lr: float = setting(1e-3, "model only: Adam learning rate of the dynamics model.", min=0.0)
+    model_epochs: int = setting(5, "model only: passes over each rollout's transitions per iteration.", min=1)
     advisor_temperature: float = setting(1.0, "beta of awr, in units of the weighted std of r_RED over the rollout.",
                                          min=0.0, min_exclusive=True)
-    advisor_advantage: str = setting("centered", "pg and reset: what multiplies grad log pi~: centered (r_RED minus "
-                                                 "its weighted mean, or its state's mean with reset), standardized "
-                                                 "(also divided by its std) or none.",
+    advisor_advantage: str = setting("centered", "pg, model and reset: what multiplies grad log pi~: centered (r_RED "
+                                                 "minus its weighted mean, or its state's mean with model and reset), "
+                                                 "standardized (also divided by its std) or none.",
                                      choices=ADVANTAGES)
     is_weights: str = setting("self-normalized", "Importance weights: self-normalized, clipped or plain.",
                               choices=IS_MODES)
@@ -164,12 +172,13 @@ class AILO(Adversarial):
             if task is None or task.obs_qpos_skip is None or ctx.make_env is None:
                 raise AiloError(f"advisor-update=reset puts the simulator into expert states, which task "
                                 f"{getattr(task, 'name', None)!r} does not allow: use advisor-update=awr")
+        if p.advisor_update in ("reset", "model"):
             if p.advisor_reward != "red":
-                raise AiloError("advisor-update=reset with a constant advisor reward leaves nothing to compare, so "
-                                "the advisor would not move: use advisor-lr=0 for a frozen advisor")
+                raise AiloError(f"advisor-update={p.advisor_update} with a constant advisor reward leaves nothing to "
+                                f"compare, so the advisor would not move: use advisor-lr=0 for a frozen advisor")
             if p.advisor_actions < 2 and p.advisor_advantage != "none":
-                raise AiloError("advisor-update=reset compares the advisor's actions at each expert state, so it "
-                                "needs advisor-actions >= 2: pass --param ailo.advisor-actions=4")
+                raise AiloError(f"advisor-update={p.advisor_update} compares the advisor's actions at each expert "
+                                f"state, so it needs advisor-actions >= 2: pass --param ailo.advisor-actions=4")
         self.advisor = make_policy(ctx.obs_space, ctx.act_space, p.advisor_hidden, ctx.policy_kind)
         self.advisor_opt = self.adam(self.advisor, p.advisor_lr)
         # f_omega sees the action the env applies, for advisor and learner alike
@@ -185,6 +194,10 @@ class AILO(Adversarial):
         if self.red.obs_dim != self.obs_dim:
             raise AiloError(f"RED was trained on obs_dim {self.red.obs_dim}, the task has {self.obs_dim}: "
                             f"pretrain RED on demonstrations of this task")
+        if p.advisor_update == "model":
+            self.dyn = DynamicsModel(self.obs_dim, self.act_dim, self.norm, p.model_hidden)
+            self.dyn_opt = self.adam(self.dyn, p.model_lr)
+            self.state = AILO.state + ("dyn", "dyn_opt")
 
     # -- steps 2 and 3 --------------------------------------------------------------------------
     def advisor_pairs(self) -> tuple[np.ndarray, np.ndarray]:
@@ -238,7 +251,11 @@ class AILO(Adversarial):
         signal = r_red if p.advisor_reward == "red" else torch.ones_like(r_red)
         log_ratio = torch.as_tensor(self.d_state.logits(s), dtype=torch.float32)
         if p.advisor_update == "reset":
-            stats = self.reset_update()
+            stats = {**self.one_step_update(self.step_from),
+                     "advisor_reset_steps": len(self.expert_s) * p.advisor_actions}
+        elif p.advisor_update == "model":
+            model_loss = self.dyn.fit(self.dyn_opt, s, batch.flat("act"), s2, p.model_epochs, self.ctx.rng)
+            stats = {**self.one_step_update(self.dyn.predict), "model_loss": model_loss}
         else:
             stats = self.rollout_update(batch, signal, log_ratio)
         out = {"red_learner": float(r_red.mean()), "red_learner_max": float(r_red.max()),
@@ -278,17 +295,18 @@ class AILO(Adversarial):
             with torch.no_grad():
                 self.advisor.log_std.clamp_(min=p.advisor_log_std_min)
 
-    def reset_update(self) -> dict:
-        """``advisor-update=reset``: Eq. 4 by simulation instead of importance sampling. Put the l-MDP
-        into each expert state, step once with ``advisor-actions`` samples of the advisor, and score
-        each ``(s_e, s')`` with r_RED. The score-function gradient uses each state's mean score as its
-        baseline (``advisor-advantage``); the ``advisor-updates`` Adam steps reuse the samples through
-        the ratio ``pi~(a|s) / pi~_old(a|s)``, so the first step is exactly the on-policy gradient."""
+    def one_step_update(self, step) -> dict:
+        """``advisor-update=model`` and ``reset``: Eq. 4 by one-step prediction instead of importance
+        sampling. Take ``advisor-actions`` samples of the advisor at each expert state, predict the
+        next state with ``step(s, a)`` (the dynamics model, or the l-MDP simulator put into ``s``), and
+        score each ``(s_e, s')`` with r_RED. The score-function gradient uses each state's mean score
+        as its baseline (``advisor-advantage``); the ``advisor-updates`` Adam steps reuse the samples
+        through the ratio ``pi~(a|s) / pi~_old(a|s)``, so the first step is the on-policy gradient."""
         p = self.p
         s = np.repeat(self.expert_s, p.advisor_actions, axis=0)
         obs = self.norm.normalize(s)
         raw, _ = self.advisor.act_np(obs, self.ctx.rng)
-        r = self.red.score(s, self.step_from(s, self.advisor.applied_np(raw).reshape(len(s), -1)))
+        r = self.red.score(s, step(s, self.advisor.applied_np(raw).reshape(len(s), -1)))
         per_state = r.reshape(-1, p.advisor_actions)
         if p.advisor_advantage == "none":
             adv = per_state
@@ -304,8 +322,7 @@ class AILO(Adversarial):
             loss = -(torch.exp(self.advisor.log_prob_applied(obs_t, raw_t) - logp_old) * adv_t).mean()
             self.advisor_step(loss)
         self.advisor.sync_numpy()
-        return {"advisor_loss": float(loss.detach()), "advisor_objective": float(r.mean()),
-                "advisor_reset_steps": len(s)}
+        return {"advisor_loss": float(loss.detach()), "advisor_objective": float(r.mean())}
 
     def step_from(self, s_e: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """The l-MDP's next observation after ``actions[i]`` from the state of observation ``s_e[i]``."""
@@ -346,7 +363,10 @@ class AILO(Adversarial):
         out = {}
         for name, (pol, normalize) in policies.items():
             act = pol.applied_np(pol.act_np(normalize(s_e), None)[0])
-            out[f"{name}_red_onestep"] = float(self.red.score(s_e, self.step_from(s_e, act)).mean())
+            nxt = self.step_from(s_e, act)
+            out[f"{name}_red_onestep"] = float(self.red.score(s_e, nxt).mean())
+            if name == "advisor" and self.p.advisor_update == "model":
+                out["model_error_advisor"] = self.dyn.error(s_e, act, nxt)
         return out
 
 __all__ = ["AILO", "AILOParams", "advisor_awr_loss", "advisor_surrogate", "importance_weights"]

@@ -259,6 +259,19 @@ def test_seeded_ailo_run_repeats_exactly_and_resumes_exactly(tmp_path, hopper_de
         assert key in row and np.isfinite(row[key]), key
 
 
+def _resumed_after_one_step(config, demos, red, tmp_path) -> list:
+    """The rows of a run of ``config()`` checkpointed after one iteration and resumed to the end."""
+    b = Trainer(config(), demos, red)
+    b.step()
+    b.save_checkpoint(tmp_path / "ck")
+    b.close()
+    c = Trainer(config(), demos, red)
+    c.resume(tmp_path / "ck")
+    c.run()
+    c.close()
+    return c.rows
+
+
 def _advice_of_a_distinct_advisor(demos, red, params: dict, check=None) -> float:
     """``f_advice`` after 4 iterations with a frozen advisor that advises a clearly different
     action; ``check(trainer)`` runs before them."""
@@ -338,13 +351,7 @@ def test_lr_anneal_decays_every_own_optimizer_on_ppos_schedule_and_resumes_exact
         lrs.append([g["lr"] for opt, _ in a.algo.optimizers() for g in opt.param_groups])
     # set before each iteration to base * (1 - i / 3): the advisor at advisor-lr, f and D' at disc-lr
     np.testing.assert_allclose(lrs, [[1e-3 * f, 1e-4 * f, 1e-4 * f] for f in (1.0, 2 / 3, 1 / 3)], rtol=1e-12)
-    b = Trainer(cfg(), demos, red)
-    b.step()
-    b.save_checkpoint(tmp_path / "ck")
-    c = Trainer(cfg(), demos, red)
-    c.resume(tmp_path / "ck")
-    c.run()
-    same_rows(a.rows, c.rows)
+    same_rows(a.rows, _resumed_after_one_step(cfg, demos, red, tmp_path))
     plain = _tiny_ailo()
     plain.algo_params = {"advisor-lr": 1e-3, "lr-anneal": False}
     u = Trainer(plain, demos, red)
@@ -424,12 +431,5 @@ def test_model_advisor_fits_the_learners_dynamics_and_resumes_exactly(tmp_path, 
     losses = [r["model_loss"] for r in a.rows]
     assert losses[-1] < losses[0] / 2, losses
     assert a.rows[-1]["model_error_advisor"] >= 0 and "advisor_objective" in a.rows[-1]
-    b = Trainer(config(), demos, red)
-    b.step()
-    b.save_checkpoint(tmp_path / "ck")
-    c = Trainer(config(), demos, red)
-    c.resume(tmp_path / "ck")
-    c.run()
-    same_rows(a.rows, c.rows)
-    for t in (a, b, c):
-        t.close()
+    a.close()
+    same_rows(a.rows, _resumed_after_one_step(config, demos, red, tmp_path))

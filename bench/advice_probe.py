@@ -47,21 +47,26 @@ def load(run: Path):
     return trainer
 
 
+def load_or_exit(ap: argparse.ArgumentParser, run: Path):
+    """:func:`load`, or the usage error (one line, exit 2) that says why it cannot."""
+    from ailo.errors import AiloError
+
+    try:
+        return load(run)
+    except AiloError as e:
+        ap.error(str(e))
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("runs", nargs="+", type=Path, help="AILO run folders with their checkpoint/")
     args = ap.parse_args(argv)
     import torch
 
-    from ailo.errors import AiloError
-
     torch.set_num_threads(1)
     lines = ["| run | state std | action std | advice | action gap |", "|---|---|---|---|---|"]
     for run in args.runs:
-        try:
-            trainer = load(run)
-        except AiloError as e:
-            ap.error(str(e))
+        trainer = load_or_exit(ap, run)
         try:
             m = probe(trainer)
         finally:

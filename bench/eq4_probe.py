@@ -79,7 +79,7 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     import torch
 
-    from advice_probe import load
+    import advice_probe
     from ailo.errors import AiloError
     from ailo.policy_io import load_policy
 
@@ -94,10 +94,7 @@ def main(argv: list[str] | None = None) -> None:
     dist_lines = ["", "Mean distance to the expert's action:", "",
                   "| run | " + " | ".join(DISTANCES) + " |", "|---|" + "---|" * len(DISTANCES)]
     for run in args.runs:
-        try:
-            trainer = load(run)
-        except AiloError as e:
-            ap.error(str(e))
+        trainer = advice_probe.load_or_exit(ap, run)
         try:
             if expert is not None:
                 expert.check_obs_dim(trainer.algo.obs_dim, str(args.expert), trainer.cfg.task)

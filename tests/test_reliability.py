@@ -448,3 +448,37 @@ def test_load_run_reads_a_run_folder_written_before_a_setting_existed(tmp_path):
     t = load_run(tmp_path / "run")
     assert t.params.advisor_contrast == 0.0 and t.iteration == 2 and t.rows == state["rows"]
     t.close()
+
+
+#: The settings every checkpoint has recorded since checkpoints record settings. A setting added since
+#: must say with ``before=`` what older runs ran with, or their folders can no longer be resumed or probed.
+SETTINGS_OF_THE_FIRST_CHECKPOINTS = {
+    "gaifo": {"absorbing", "disc_batch", "disc_hidden", "disc_lr", "disc_updates", "gp_coef", "lr_anneal",
+              "reward_form"},
+    "vail": {"absorbing", "beta_init", "beta_lr", "disc_batch", "disc_hidden", "disc_lr", "disc_updates", "gp_coef",
+             "info_constraint", "latent_dim", "lr_anneal", "reward_form"},
+    "i2l": {"absorbing", "buffer_capacity", "buffer_trajectories", "critic_batch", "critic_gp", "critic_hidden",
+            "critic_lr", "critic_nonneg", "critic_updates", "disc_batch", "disc_hidden", "disc_lr", "disc_updates",
+            "gp_coef", "lr_anneal", "reward_form"},
+    "bco": {"bc_batch", "bc_lr", "bc_updates", "buffer_capacity", "inverse_batch", "inverse_hidden", "inverse_lr",
+            "inverse_updates", "log_std_min"},
+    "ailo": {"absorbing", "advisor_actions", "advisor_advantage", "advisor_entropy", "advisor_hidden",
+             "advisor_log_std_min", "advisor_lr", "advisor_reward", "advisor_temperature", "advisor_update",
+             "advisor_updates", "disc_batch", "disc_hidden", "disc_lr", "disc_updates", "gp_coef", "is_clip",
+             "is_weights", "lr_anneal", "reward_form"},
+    "ppo": {"alpha_lr", "alpha_min", "alpha_updates", "clip", "entropy_bonus", "entropy_target", "env_workers",
+            "epochs", "gae_lambda", "gamma", "hidden", "init_alpha", "lr", "lr_anneal", "max_grad_norm", "minibatch",
+            "n_envs", "n_steps", "normalize_obs", "normalize_reward", "policy", "target_kl", "vf_coef"},
+}
+
+
+def test_every_setting_added_since_the_first_checkpoints_says_what_older_runs_ran_with():
+    from dataclasses import MISSING, fields
+
+    from ailo.algorithms import algorithm_names, get_algorithm
+    from ailo.ppo import PPOConfig
+
+    classes = {name: get_algorithm(name).Params for name in algorithm_names()} | {"ppo": PPOConfig}
+    for name, cls in classes.items():
+        without = {f.name for f in fields(cls) if f.metadata.get("before", MISSING) is MISSING}
+        assert without <= SETTINGS_OF_THE_FIRST_CHECKPOINTS.get(name, set()), (name, without)

@@ -80,9 +80,11 @@ class AILOParams(DiscParams):
                                          "simulator put into the expert states (a privileged diagnostic: the "
                                          "paper's setting allows no resets).",
                                   choices=ADVISOR_UPDATES)
-    model_hidden: tuple = setting((128, 128), "model only: hidden layers of the dynamics model (tanh).", min=1)
-    model_lr: float = setting(1e-3, "model only: Adam learning rate of the dynamics model.", min=0.0)
-    model_epochs: int = setting(5, "model only: passes over each rollout's transitions per iteration.", min=1)
+    model_hidden: tuple = setting((128, 128), "model only: hidden layers of the dynamics model (tanh).", min=1,
+                                  before=(128, 128))
+    model_lr: float = setting(1e-3, "model only: Adam learning rate of the dynamics model.", min=0.0, before=1e-3)
+    model_epochs: int = setting(5, "model only: passes over each rollout's transitions per iteration.", min=1,
+                                before=5)
     advisor_temperature: float = setting(1.0, "beta of awr, in units of the weighted std of r_RED over the rollout.",
                                          min=0.0, min_exclusive=True)
     advisor_advantage: str = setting("centered", "pg, model and reset: what multiplies grad log pi~: centered (r_RED "

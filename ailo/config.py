@@ -58,8 +58,9 @@ def settings_table(cls: type) -> list[tuple[str, str, str]]:
 
 def values_before(cfg: Any) -> dict:
     """``{field name: value}`` of the settings of ``cfg`` declared with ``before``: what a
-    checkpoint written before each existed ran with."""
-    return {f.name: f.metadata["before"] for f in fields(cfg) if f.metadata.get("before", MISSING) is not MISSING}
+    checkpoint written before each existed ran with, as :func:`to_dict` writes values (tuples as lists)."""
+    return {f.name: list(v) if isinstance(v := f.metadata["before"], tuple) else v for f in fields(cfg)
+            if f.metadata.get("before", MISSING) is not MISSING}
 
 
 def keys_of(cls: type) -> list[str]:

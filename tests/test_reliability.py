@@ -478,7 +478,21 @@ def test_every_setting_added_since_the_first_checkpoints_says_what_older_runs_ra
     from ailo.algorithms import algorithm_names, get_algorithm
     from ailo.ppo import PPOConfig
 
+    from ailo.trainer import Trainer
+    from conftest import tiny_config
+
     classes = {name: get_algorithm(name).Params for name in algorithm_names()} | {"ppo": PPOConfig}
     for name, cls in classes.items():
         without = {f.name for f in fields(cls) if f.metadata.get("before", MISSING) is MISSING}
         assert without <= SETTINGS_OF_THE_FIRST_CHECKPOINTS.get(name, set()), (name, without)
+    # a checkpoint from before the model-* settings (one a tuple) resumes at their before values
+    demos, red = synthetic_hopper()
+    t = Trainer(tiny_config("ailo", mismatch="heavy", iterations=2), demos, red)
+    t.step()
+    state = t.state_dict()
+    for key in ("model-hidden", "model-lr", "model-epochs"):
+        del state["fingerprint"][key]
+    resumed = Trainer(tiny_config("ailo", mismatch="heavy", iterations=2), demos, red)
+    resumed.load_state_dict(state)
+    assert resumed.iteration == 1
+    t.close(), resumed.close()

@@ -481,7 +481,9 @@ def test_every_setting_added_since_the_first_checkpoints_says_what_older_runs_ra
     from ailo.trainer import Trainer
     from conftest import tiny_config
 
-    classes = {name: get_algorithm(name).Params for name in algorithm_names()} | {"ppo": PPOConfig}
+    builtin = ("rl", "gaifo", "vail", "i2l", "bco", "ailo")       # other tests register plug-ins of their own
+    assert set(builtin) <= set(algorithm_names())
+    classes = {name: get_algorithm(name).Params for name in builtin} | {"ppo": PPOConfig}
     for name, cls in classes.items():
         without = {f.name for f in fields(cls) if f.metadata.get("before", MISSING) is MISSING}
         assert without <= SETTINGS_OF_THE_FIRST_CHECKPOINTS.get(name, set()), (name, without)

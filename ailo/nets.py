@@ -139,6 +139,11 @@ class Policy(nn.Module):
         """A raw action whose applied action is ``applied`` (for behavioural cloning on env actions)."""
         return applied
 
+    def mean_applied_np(self, obs: np.ndarray) -> np.ndarray:
+        """The applied action of the distribution's mean (its mode, for a categorical policy) for a
+        batch of normalized observations."""
+        return self.applied_np(self.act_np(obs, None)[0])
+
     def entropy_terms(self, obs: torch.Tensor, eps: torch.Tensor) -> torch.Tensor:
         """Differentiable per-row entropy of the applied action at ``obs`` (``eps``: standard normal
         noise of the action's shape, for policies whose entropy is a Monte Carlo estimate)."""

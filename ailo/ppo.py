@@ -174,7 +174,7 @@ class MaxEntPPO:
 
     def mean_action(self, obs: np.ndarray) -> np.ndarray:
         """The learner's mean (evaluation) action at raw observations ``obs``, as the env applies it."""
-        return self.policy.applied_np(self.policy.act_np(self.normalize(obs), None)[0])
+        return self.policy.mean_applied_np(self.normalize(obs))
 
     def sample_action(self, obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """An action drawn from the learner at raw observations ``obs``, as the env applies it."""

@@ -54,13 +54,11 @@ def probe(trainer, expert=None, seed: int = 0) -> tuple[dict, dict]:
     def score(actions: np.ndarray) -> np.ndarray:
         return algo.red.score(s, algo.step_from(s, actions))
 
-    adv = algo.advisor
     actions = {"learner": np.asarray(algo.ctx.ppo.mean_action(s), np.float64),
-               "advisor": np.asarray(adv.applied_np(adv.act_np(algo.norm.normalize(s), None)[0]), np.float64),
+               "advisor": np.asarray(algo.advisor.mean_applied_np(algo.norm.normalize(s)), np.float64),
                "zero": np.zeros((len(s), len(low)))}
     if expert is not None:
-        pol = expert.policy
-        actions["expert"] = np.asarray(pol.applied_np(pol.act_np(expert.normalize(s), None)[0]), np.float64)
+        actions["expert"] = np.asarray(expert.policy.mean_applied_np(expert.normalize(s)), np.float64)
     out = {k: float(score(a).mean()) for k, a in actions.items()}
     out["uniform"] = float(np.mean([score(rng.uniform(low, high, (len(s), len(low)))).mean() for _ in range(5)]))
     actions["best"] = cem(score, len(s), low, high, rng)

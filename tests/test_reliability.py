@@ -477,7 +477,6 @@ def test_every_setting_added_since_the_first_checkpoints_says_what_older_runs_ra
 
     from ailo.algorithms import algorithm_names, get_algorithm
     from ailo.ppo import PPOConfig
-
     from ailo.trainer import Trainer
     from conftest import tiny_config
 

@@ -231,7 +231,7 @@ class AILO(Adversarial):
     def mean_actions(self) -> tuple[np.ndarray, np.ndarray]:
         """The advisor's and the learner's mean applied actions at the expert states."""
         s = self.expert_s
-        advisor = self.advisor.applied_np(self.advisor.act_np(self.norm.normalize(s), None)[0])
+        advisor = self.advisor.mean_applied_np(self.norm.normalize(s))
         return np.asarray(advisor), np.asarray(self.ctx.ppo.mean_action(s))
 
     def advice(self) -> float:
@@ -250,7 +250,6 @@ class AILO(Adversarial):
         p = self.p
         s, s2 = batch.flat("obs"), batch.flat("next_obs")
         r_red = torch.as_tensor(self.red.score(s, s2), dtype=torch.float32)
-        signal = r_red if p.advisor_reward == "red" else torch.ones_like(r_red)
         log_ratio = torch.as_tensor(self.d_state.logits(s), dtype=torch.float32)
         if p.advisor_update == "reset":
             stats = {**self.one_step_update(self.step_from),
@@ -259,7 +258,7 @@ class AILO(Adversarial):
             model_loss = self.dyn.fit(self.dyn_opt, s, batch.flat("act"), s2, p.model_epochs, self.ctx.rng)
             stats = {**self.one_step_update(self.dyn.predict), "model_loss": model_loss}
         else:
-            stats = self.rollout_update(batch, signal, log_ratio)
+            stats = self.rollout_update(batch, r_red, log_ratio)
         out = {"red_learner": float(r_red.mean()), "red_learner_max": float(r_red.max()),
                "state_log_ratio_mean": float(log_ratio.mean()), **stats,
                "advisor_action_gap": self.action_gap()}
@@ -267,9 +266,10 @@ class AILO(Adversarial):
             out["advisor_log_std"] = float(self.advisor.log_std.detach().mean())
         return out
 
-    def rollout_update(self, batch: Batch, signal: torch.Tensor, log_ratio: torch.Tensor) -> dict:
+    def rollout_update(self, batch: Batch, r_red: torch.Tensor, log_ratio: torch.Tensor) -> dict:
         """``awr`` and ``pg``: the advisor's update estimated from the learner's rollout."""
         p = self.p
+        signal = r_red if p.advisor_reward == "red" else torch.ones_like(r_red)
         logp_beh = torch.as_tensor(batch.flat("logp_applied"), dtype=torch.float32)
         obs_t = torch.as_tensor(self.norm.normalize(batch.flat("obs")), dtype=torch.float32)
         raw_t = torch.as_tensor(batch.flat("raw"), dtype=torch.float32)
@@ -364,7 +364,7 @@ class AILO(Adversarial):
         s_e = np.asarray(self.ctx.demos.observations, np.float64)
         out = {}
         for name, (pol, normalize) in policies.items():
-            act = pol.applied_np(pol.act_np(normalize(s_e), None)[0])
+            act = pol.mean_applied_np(normalize(s_e))
             nxt = self.step_from(s_e, act)
             out[f"{name}_red_onestep"] = float(self.red.score(s_e, nxt).mean())
             if name == "advisor" and self.p.advisor_update == "model":

@@ -433,3 +433,36 @@ def test_model_advisor_fits_the_learners_dynamics_and_resumes_exactly(tmp_path, 
     assert a.rows[-1]["model_error_advisor"] >= 0 and "advisor_objective" in a.rows[-1]
     a.close()
     same_rows(a.rows, _resumed_after_one_step(config, demos, red, tmp_path))
+
+
+def test_advisor_bc_makes_the_learner_take_the_advice_and_resumes_exactly(tmp_path, hopper_demos_and_red):
+    """advisor-bc (a diagnostic): cloning the advisor's mean actions at the expert states into the
+    learner closes the gap between their actions there, without pulling the learner's spread to the
+    advisor's; the cloning optimizer is checkpointed."""
+    demos, red = hopper_demos_and_red
+
+    def config(bc=60):
+        c = tiny_config("ailo", mismatch="heavy", iterations=3, eval_every=3)
+        c.algo_params = {"advisor-lr": 0.0, "advisor-bc": bc, "advisor-bc-lr": 3e-3}
+        return c
+
+    gaps, log_std = {}, {}
+    for bc in (0, 60):
+        t = Trainer(config(bc), demos, red)
+        with torch.no_grad():                 # an advisor that advises a clearly different action
+            t.algo.advisor.body[-1].bias.fill_(1.5)
+            t.algo.advisor.log_std.fill_(-2.5)
+        t.algo.advisor.sync_numpy()
+        gaps[bc] = t.algo.action_gap()
+        rows = [t.step() for _ in range(3)]
+        gaps[bc] = (gaps[bc], rows[-1]["advisor_action_gap"])
+        log_std[bc] = t.ppo.log_std
+        assert ("advisor_bc_nll" in rows[-1]) == (bc > 0)
+        t.close()
+    assert gaps[0][1] > 0.8 * gaps[0][0], gaps        # without cloning the learner does its own thing
+    assert gaps[60][1] < 0.3 * gaps[60][0], gaps      # with it, it takes the advice at the expert states
+    assert abs(log_std[60] - log_std[0]) < 0.1, log_std
+    a = Trainer(config(), demos, red)
+    a.run()
+    a.close()
+    same_rows(a.rows, _resumed_after_one_step(config, demos, red, tmp_path))

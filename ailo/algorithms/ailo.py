@@ -85,6 +85,12 @@ class AILOParams(DiscParams):
     model_lr: float = setting(1e-3, "model only: Adam learning rate of the dynamics model.", min=0.0, before=1e-3)
     model_epochs: int = setting(5, "model only: passes over each rollout's transitions per iteration.", min=1,
                                 before=5)
+    advisor_bc: int = setting(0, "A diagnostic, not the paper's method: Adam steps per iteration that clone the "
+                                 "advisor's mean action at the expert states, with the learner's own noise, into "
+                                 "the learner (PPO's behavioural cloning, full batch, not annealed), so that the "
+                                 "learner does take the advice there (0: off).", min=0, before=0)
+    advisor_bc_lr: float = setting(3e-4, "advisor-bc only: the learning rate of the cloning steps.", min=0.0,
+                                   min_exclusive=True, before=3e-4)
     advisor_temperature: float = setting(1.0, "beta of awr, in units of the weighted std of r_RED over the rollout.",
                                          min=0.0, min_exclusive=True)
     advisor_advantage: str = setting("centered", "pg, model and reset: what multiplies grad log pi~: centered (r_RED "
@@ -259,12 +265,27 @@ class AILO(Adversarial):
             stats = {**self.one_step_update(self.dyn.predict), "model_loss": model_loss}
         else:
             stats = self.rollout_update(batch, r_red, log_ratio)
+        if p.advisor_bc > 0:
+            s_bc, a_bc = self.bc_pairs()
+            stats["advisor_bc_nll"] = self.ctx.ppo.clone(s_bc, a_bc, p.advisor_bc, len(s_bc), p.advisor_bc_lr,
+                                                         self.ctx.rng)
         out = {"red_learner": float(r_red.mean()), "red_learner_max": float(r_red.max()),
                "state_log_ratio_mean": float(log_ratio.mean()), **stats,
                "advisor_action_gap": self.action_gap()}
         if hasattr(self.advisor, "log_std"):
             out["advisor_log_std"] = float(self.advisor.log_std.detach().mean())
         return out
+
+    def bc_pairs(self) -> tuple[np.ndarray, np.ndarray]:
+        """``advisor-bc``'s targets: ``advisor_actions`` per expert state, the advisor's mean action
+        plus the learner's own noise there (in the raw space). Cloning them moves the learner's mean
+        onto the advisor's and leaves its spread as it is (cloning the advisor's samples would also
+        pull the learner's std to the advisor's, which may sit at its floor)."""
+        s = np.repeat(self.expert_s, self.p.advisor_actions, axis=0)
+        ppo, raw_of = self.ctx.ppo, self.advisor.raw_from_applied
+        noise = raw_of(ppo.sample_action(s, self.ctx.rng)) - raw_of(ppo.mean_action(s))
+        advisor_mean = self.advisor.act_np(self.norm.normalize(s), None)[0]
+        return s, self.advisor.applied_np(advisor_mean + noise).reshape(len(s), -1)
 
     def rollout_update(self, batch: Batch, r_red: torch.Tensor, log_ratio: torch.Tensor) -> dict:
         """``awr`` and ``pg``: the advisor's update estimated from the learner's rollout."""

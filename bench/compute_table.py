@@ -5,12 +5,16 @@ full grid would take at those speeds.
     python bench/compute_table.py results > results/compute.md
 
 Imitation runs are read from every report under ``results/`` (its ``runs.csv`` names each run's task
-and algorithm, ``curves/`` holds its evaluations), experts from ``results/expert_<task>/curve.csv``.
+and algorithm, ``curves/`` holds its evaluations), sub-reports included; a grid is a top-level folder.
+A curve that a report copies from another (a pooled report, or earlier runs beside new ones) counts
+once, under the first grid in name order that holds it. ``superseded/`` is left out.
+Experts are read from ``results/expert_<task>/curve.csv``.
 The times are those measured here: one run per core, usually beside a second run on the other core.
 """
 
 from __future__ import annotations
 
+import hashlib
 import statistics
 import sys
 from collections import defaultdict
@@ -24,6 +28,8 @@ ALGOS = ["ailo", "gaifo", "vail", "i2l", "bco", "rl"]
 #: (8 points x 2 algorithms x 2 seeds)
 PAPER_RUNS_PER_TASK = 3 * 6 * 6
 ABLATION_RUNS = 32
+#: folders of results/ that are not grids of this code: runs of code that was replaced
+SKIP = {"superseded"}
 
 
 def _last(path: Path) -> tuple[int, float] | None:
@@ -39,13 +45,17 @@ def main(root: Path) -> None:
     from ailo.stages.report import report_curves
 
     runs = defaultdict(list)      # (grid, task, algo) -> [(steps, seconds)]
-    for table in sorted(root.glob("*/runs.csv")):
-        for run, curve in report_curves(table.parent):
-            if run["task"] not in TASKS:
-                continue
-            got = _last(curve)
-            if got:
-                runs[(table.parent.name, run["task"], run["algo"])].append(got)
+    seen = set()                  # reports copy curves of other reports (pooled, or beside new runs): count each once
+    for grid in sorted(p for p in root.iterdir() if p.is_dir() and p.name not in SKIP):
+        for table in sorted(grid.rglob("runs.csv")):
+            for run, curve in report_curves(table.parent):
+                digest = hashlib.sha256(curve.read_bytes()).hexdigest()
+                if run["task"] not in TASKS or digest in seen:
+                    continue
+                seen.add(digest)
+                got = _last(curve)
+                if got:
+                    runs[(grid.name, run["task"], run["algo"])].append(got)
     experts = {}
     for task in TASKS:
         f = root / f"expert_{task}" / "curve.csv"

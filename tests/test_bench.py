@@ -136,11 +136,18 @@ def test_compute_table_sums_each_reports_runs_by_the_task_and_algorithm_runs_csv
     report("g1", [("ailo", "ailo", "hopper", "heavy:2", 0, 1_000_000, 360.0),
                   ("ailo (frozen advisor)", "ailo", "hopper", "heavy:2", 0, 1_000_000, 480.0),
                   ("gaifo", "gaifo", "walker", "drag:2", 1, 500_000, 300.0)])
+    # a sub-report: one run of its own, one the pooled g1 holds too (the same curve, counted once)
+    report("g1/extra", [("ailo", "ailo", "hopper", "heavy:2", 0, 1_000_000, 360.0),
+                        ("ailo", "ailo", "hopper", "heavy:2", 7, 1_000_000, 600.0)])
+    # another grid beside earlier runs it copied, and replaced code's runs: neither counted again
+    report("g2", [("ailo", "ailo", "hopper", "heavy:2", 0, 1_000_000, 360.0)])
+    report("superseded/g0", [("ailo", "ailo", "hopper", "heavy:2", 3, 1_000_000, 900.0)])
     compute_table.main(tmp_path)
     out = capsys.readouterr().out
-    assert "| g1 | hopper | ailo | 2 | 2,000,000 | 0.23 h | 7.0 |" in out     # median of 6 and 8 min per 1M
+    assert "| g1 | hopper | ailo | 3 | 3,000,000 | 0.40 h | 8.0 |" in out     # median of 6, 8 and 10 min per 1M
     assert "| g1 | walker | gaifo | 1 | 500,000 | 0.08 h | 10.0 |" in out
-    assert "| g1 | 3 | 2,500,000 | 0.32 h |" in out
+    assert "| g1 | 4 | 3,500,000 | 0.48 h |" in out
+    assert "| g2 " not in out and "superseded" not in out and "g0" not in out
 
 
 def test_grid_links_the_ablation_points_another_grid_already_ran_instead_of_running_them_again(tmp_path):

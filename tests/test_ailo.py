@@ -466,3 +466,8 @@ def test_advisor_bc_makes_the_learner_take_the_advice_and_resumes_exactly(tmp_pa
     a.run()
     a.close()
     same_rows(a.rows, _resumed_after_one_step(config, demos, red, tmp_path))
+    grid = GridWorld()
+    ctx = Context(None, grid.observation_space, grid.action_space, np.random.default_rng(0), torch.Generator(),
+                  _grid_demos(), None)
+    with pytest.raises(AiloError, match="continuous action space"):
+        AILO(ctx, AILOParams(advisor_bc=5))

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import gymnasium as gym
 import numpy as np
 import torch
 
@@ -187,6 +188,9 @@ class AILO(Adversarial):
             if p.advisor_actions < 2 and p.advisor_advantage != "none":
                 raise AiloError(f"advisor-update={p.advisor_update} compares the advisor's actions at each expert "
                                 f"state, so it needs advisor-actions >= 2: pass --param ailo.advisor-actions=4")
+        if p.advisor_bc > 0 and not isinstance(ctx.act_space, gym.spaces.Box):
+            raise AiloError("advisor-bc moves the learner's mean action onto the advisor's, which needs a "
+                            "continuous action space: use advisor-bc=0 on this task")
         self.advisor = make_policy(ctx.obs_space, ctx.act_space, p.advisor_hidden, ctx.policy_kind)
         self.advisor_opt = self.adam(self.advisor, p.advisor_lr)
         # f_omega sees the action the env applies, for advisor and learner alike

@@ -33,8 +33,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ailo.algorithms import algorithm_names
+from ailo.algorithms import algorithm_names, get_algorithm
 from ailo.checkpoint import atomic_files, write_json
+from ailo.config import values_before
 from ailo.errors import AiloError
 from ailo.evaluation import only_survives
 from ailo.outputs import claim_folder, write_owner
@@ -154,8 +155,20 @@ def _settings(folder: Path) -> dict:
     train = conf.get("train", {})
     flat = {"steps": train.get("steps")}
     flat.update({f"ppo.{k.replace('_', '-')}": v for k, v in (train.get("ppo") or {}).items() if k != "env_workers"})
-    flat.update({k.replace("_", "-"): v for k, v in (conf.get("algo_params") or {}).items()})
+    params = conf.get("algo_params")
+    if params:
+        # a run written before a setting existed ran with that setting's ``before`` value
+        # (what its checkpoint resumes with), so it groups with the newer runs at that value
+        params = {**_before_of(train.get("algo")), **params}
+    flat.update({k.replace("_", "-"): v for k, v in (params or {}).items()})
     return {k: json.dumps(v) for k, v in flat.items()}
+
+
+def _before_of(algo) -> dict:
+    """``{setting: value}`` that a run of ``algo`` written before each setting existed ran with."""
+    if algo not in algorithm_names():
+        return {}
+    return values_before(get_algorithm(algo).Params())
 
 
 def _variants(data: list[dict]) -> dict[str, str]:

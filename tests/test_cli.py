@@ -193,6 +193,23 @@ def test_report_never_averages_runs_whose_settings_differ_by_more_than_the_seed(
     assert row["algo"] == "gaifo" and row["seeds"] == 2
 
 
+def test_a_run_written_before_a_setting_existed_is_averaged_with_runs_at_its_before_value(tmp_path):
+    from ailo.stages.report import report
+
+    def run(name, seed, params):
+        folder = _fake_run(tmp_path / name, seed, [0.5], lr=3e-4, algo="ailo")
+        conf = json.loads((folder / "config.json").read_text())
+        conf["train"]["algo"], conf["algo_params"] = "ailo", params
+        (folder / "config.json").write_text(json.dumps(conf))
+        return folder
+
+    old = run("old", 0, {"gp_coef": 10.0})                        # before the model-* settings
+    new = run("new", 1, {"gp_coef": 10.0, "model_hidden": [128, 128], "model_lr": 1e-3, "model_epochs": 5})
+    other = run("other", 2, {"gp_coef": 10.0, "model_hidden": [128, 128], "model_lr": 5e-3, "model_epochs": 5})
+    rows = {r["algo"]: r["seeds"] for r in report([old, new, other], tmp_path / "rep")["rows"]}
+    assert rows == {"ailo (model-lr=0.001)": 2, "ailo (model-lr=0.005)": 1}
+
+
 def test_a_report_given_as_input_merges_its_runs_as_if_their_folders_were_given(tmp_path):
     import shutil
 

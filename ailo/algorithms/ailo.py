@@ -27,7 +27,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import gymnasium as gym
 import numpy as np
 import torch
 
@@ -188,7 +187,7 @@ class AILO(Adversarial):
             if p.advisor_actions < 2 and p.advisor_advantage != "none":
                 raise AiloError(f"advisor-update={p.advisor_update} compares the advisor's actions at each expert "
                                 f"state, so it needs advisor-actions >= 2: pass --param ailo.advisor-actions=4")
-        if p.advisor_bc > 0 and not isinstance(ctx.act_space, gym.spaces.Box):
+        if p.advisor_bc > 0 and self.n_actions is not None:
             raise AiloError("advisor-bc moves the learner's mean action onto the advisor's, which needs a "
                             "continuous action space: use advisor-bc=0 on this task")
         self.advisor = make_policy(ctx.obs_space, ctx.act_space, p.advisor_hidden, ctx.policy_kind)
@@ -212,9 +211,13 @@ class AILO(Adversarial):
             self.state = AILO.state + ("dyn", "dyn_opt")
 
     # -- steps 2 and 3 --------------------------------------------------------------------------
+    def expert_state_rows(self) -> np.ndarray:
+        """Each expert state ``advisor_actions`` times in a row: the states of the advisor's samples."""
+        return np.repeat(self.expert_s, self.p.advisor_actions, axis=0)
+
     def advisor_pairs(self) -> tuple[np.ndarray, np.ndarray]:
         """``(s_e, a ~ pi~(.|s_e))``, ``advisor_actions`` samples per expert state (applied actions)."""
-        s = np.repeat(self.expert_s, self.p.advisor_actions, axis=0)
+        s = self.expert_state_rows()
         raw, _ = self.advisor.act_np(self.norm.normalize(s), self.ctx.rng)
         return s, self.advisor.applied_np(raw).reshape(len(s), -1)
 
@@ -285,7 +288,7 @@ class AILO(Adversarial):
         plus the learner's own noise there (in the raw space). Cloning them moves the learner's mean
         onto the advisor's and leaves its spread as it is (cloning the advisor's samples would also
         pull the learner's std to the advisor's, which may sit at its floor)."""
-        s = np.repeat(self.expert_s, self.p.advisor_actions, axis=0)
+        s = self.expert_state_rows()
         ppo, raw_of = self.ctx.ppo, self.advisor.raw_from_applied
         noise = raw_of(ppo.sample_action(s, self.ctx.rng)) - raw_of(ppo.mean_action(s))
         advisor_mean = self.advisor.act_np(self.norm.normalize(s), None)[0]
@@ -330,7 +333,7 @@ class AILO(Adversarial):
         as its baseline (``advisor-advantage``); the ``advisor-updates`` Adam steps reuse the samples
         through the ratio ``pi~(a|s) / pi~_old(a|s)``, so the first step is the on-policy gradient."""
         p = self.p
-        s = np.repeat(self.expert_s, p.advisor_actions, axis=0)
+        s = self.expert_state_rows()
         obs = self.norm.normalize(s)
         raw, _ = self.advisor.act_np(obs, self.ctx.rng)
         r = self.red.score(s, step(s, self.advisor.applied_np(raw).reshape(len(s), -1)))

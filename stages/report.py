@@ -440,7 +440,8 @@ def report(runs: list[str | Path], out: str | Path, title: str = "ailo report", 
         (tmp / "report.md").write_text("\n".join(md) + "\n")
         (tmp / "table.csv").write_text(buf.getvalue())
         (tmp / "runs.csv").write_text(run_buf.getvalue())
-        summary = {"runs": [d["folder"] for d in data], "rows": [{k: v for k, v in r.items() if k != "runs"}
+        # in the table's order, which a report read back keeps (the order the runs were passed in would not be)
+        summary = {"runs": [r["folder"] for r in run_rows], "rows": [{k: v for k, v in r.items() if k != "runs"}
                                                                   for r in table_rows],
                    "per_run": run_rows, "figures": figures}
         write_json(tmp / "summary.json", summary)

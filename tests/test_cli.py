@@ -237,7 +237,7 @@ def test_a_report_given_as_input_merges_its_runs_as_if_their_folders_were_given(
     assert sorted(p.name for p in (tmp_path / "merged" / "curves").iterdir()) == \
            sorted(p.name for p in (tmp_path / "direct" / "curves").iterdir())
     report([tmp_path / "old"], tmp_path / "reread")                      # a report alone: the same files back
-    for f in ("table.csv", "runs.csv", "curves/hopper_heavy-2_gaifo__ppo.lr_0.0003_s1.csv"):
+    for f in ("table.csv", "runs.csv", "summary.json", "report.md", "curves/hopper_heavy-2_gaifo__ppo.lr_0.0003_s1.csv"):
         assert (tmp_path / "reread" / f).read_text() == (tmp_path / "old" / f).read_text()
     c2 = _fake_run(tmp_path / "c2", 1, [0.5], lr=3e-4)                   # seed 1 is in the old report already
     with pytest.raises(AiloError, match="same setting and seed"):

@@ -59,8 +59,9 @@ def main(root: Path) -> None:
     experts = {}
     for task in TASKS:
         f = root / f"expert_{task}" / "curve.csv"
-        if f.exists() and _last(f):
-            experts[task] = _last(f)
+        got = _last(f) if f.exists() else None
+        if got:
+            experts[task] = got
 
     out = ["Command: `python bench/compute_table.py results > results/compute.md`. Wall times are the runs' own "
            "(`wall_time` of each curve's last row), one run per core on this project's 2-core machine, usually "

@@ -416,3 +416,54 @@ def test_eq4_probe_finds_actions_at_least_as_good_as_every_policys_and_refuses_b
     eq4_probe.main([str(tmp_path / "run"), "--expert", str(tmp_path / "expert")])
     rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith(f"| {tmp_path.name}/run |")]
     assert len(rows) == 2 and len(rows[0].split("|")) == 9 and len(rows[1].split("|")) == 7, rows
+
+
+def test_advisor_lag_finds_the_exit_and_averages_the_advisor_signals_before_it(tmp_path, capsys):
+    import csv
+
+    import advisor_lag
+    from ailo.stages.report import curve_file
+
+    # the learner passes 0.6 at 300 steps; before it the advisor is ahead (by > 0.1) once out of two
+    rows = [{"env_steps": "100", "eval_normalized": "0.2", "advisor_normalized": "0.4", "is_ess": "0.4",
+             "advisor_action_gap": "1.0", "red_learner": "0.01", "advisor_red": "0.02"},
+            {"env_steps": "150", "eval_normalized": "", "advisor_normalized": "", "is_ess": "0.9",
+             "advisor_action_gap": "", "red_learner": "0.5", "advisor_red": ""},         # no evaluation: not counted
+            {"env_steps": "200", "eval_normalized": "0.3", "advisor_normalized": "0.3", "is_ess": "0.6",
+             "advisor_action_gap": "0.5", "red_learner": "0.03", "advisor_red": "0.04"},
+            {"env_steps": "300", "eval_normalized": "0.8", "advisor_normalized": "0.7", "is_ess": "0.8",
+             "advisor_action_gap": "0.2", "red_learner": "0.3", "advisor_red": "0.4"}]
+    got = advisor_lag.run_lag(rows, level=0.6, margin=0.1, late=250)
+    assert got["exit"] == 300 and got["evals"] == 2
+    assert got["ahead"] == pytest.approx(0.5)
+    assert got["is_ess"] == pytest.approx(0.5) and got["advisor_action_gap"] == pytest.approx(0.75)
+    assert got["red_learner"] == pytest.approx(0.02) and got["advisor_normalized"] == pytest.approx(0.35)
+    assert got["late_red"] == pytest.approx(0.3) and got["late_advisor"] == pytest.approx(0.7)
+    never = advisor_lag.run_lag(rows[:3], level=0.6, margin=0.1, late=250)
+    assert never["exit"] is None and never["evals"] == 2             # never reached: every evaluation counts
+
+    folder = tmp_path / "rep"
+    (folder / "curves").mkdir(parents=True)
+    runs = [{"row": "ailo", "algo": "ailo", "task": "hopper", "mismatch": "heavy:2", "seed": 1, "folder": "x"},
+            {"row": "gaifo", "algo": "gaifo", "task": "hopper", "mismatch": "heavy:2", "seed": 1, "folder": "y"}]
+    with (folder / "runs.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, list(runs[0]))
+        w.writeheader()
+        w.writerows(runs)
+    for run in runs:
+        with (folder / "curves" / curve_file(run)).open("w", newline="") as fh:
+            w = csv.DictWriter(fh, list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+    advisor_lag.main([str(folder), "--late", "250"])
+    out = capsys.readouterr().out
+    assert "| rep | heavy:2 | ailo | 1 | s1 0 |" in out and "gaifo" not in out.split("|---|")[-1]
+    assert "| 0.250 | 0.350 | 0.500 | 0.500 | 0.750 | 0.020 | 0.030 | 0.300 | 0.700 |" in out
+    with (folder / "runs.csv").open("w", newline="") as fh:          # no AILO run left
+        w = csv.DictWriter(fh, list(runs[1]))
+        w.writeheader()
+        w.writerow(runs[1])
+    for bad, says in (([str(folder)], "no AILO run"), ([str(tmp_path / "none")], "does not exist")):
+        with pytest.raises(SystemExit) as e:
+            advisor_lag.main(bad)
+        assert e.value.code == 2 and says in capsys.readouterr().err

@@ -13,8 +13,8 @@ evaluations before it, the means of the signals the advisor logs (docs/algorithm
 
 Over the evaluations after ``--late`` env steps (500k): the learner's r_RED and the advisor's
 evaluation again (``late r_RED``, ``late advisor``), what each variant holds once it moves.
-A run that never reaches the level counts all its evaluations before the exit. Rows are the report's rows (one per
-setting), each a mean over its seeds (``n``), per-seed exits listed.
+A run whose learner never reaches the level counts all its evaluations (its exit reads `never`).
+Rows are the report's rows (one per setting), each a mean over its seeds (``n``), per-seed exits listed.
 
     python bench/advisor_lag.py results/hopper_ent6/ablation > results/hopper_ent6/ablation/advisor_lag.md
 """

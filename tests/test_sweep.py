@@ -4,9 +4,11 @@
 import json
 import os
 import secrets
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -17,12 +19,14 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
-def cluster(tmp_path_factory):
+def cluster():
     pytest.importorskip("ray")
     ray_exe = Path(sys.executable).parent / "ray"
     if not ray_exe.exists():
         pytest.skip("the ray command is not installed")
-    tmp = tmp_path_factory.mktemp("ray")
+    # Ray's socket paths must stay under 107 bytes: pytest's numbered base folder (and xdist's worker
+    # folder) can push them past it, so the cluster gets a short folder of its own under /tmp.
+    tmp = Path(tempfile.mkdtemp(prefix="ailo-ray-", dir="/tmp"))
     (tmp / "token").write_text(secrets.token_hex(32) + "\n")     # Ray's token authentication, as on a real cluster
     env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT),
            "RAY_USAGE_STATS_ENABLED": "0", "RAY_AUTH_TOKEN_PATH": str(tmp / "token")}
@@ -32,6 +36,7 @@ def cluster(tmp_path_factory):
     assert start.returncode == 0, start.stderr[-2000:]
     yield "127.0.0.1:6391", env
     subprocess.run([str(ray_exe), "stop", "--force"], env=env, capture_output=True, timeout=120)
+    shutil.rmtree(tmp, ignore_errors=True)
 
 
 def _grid(tmp_path, steps):

@@ -64,10 +64,15 @@ class TaskSpec:
     """The observation starts with ``qpos[obs_qpos_skip:]`` then ``qvel`` (Gymnasium's v5 default,
     which leaves out the root's horizontal position): what :func:`set_state_from_obs` needs.
     ``None`` for tasks whose state cannot be set from an observation."""
+    entropy_target: float | None = None
+    """PPO's entropy target on this task when a run names none (``--ppo entropy-target``); ``None``:
+    the action space's (:func:`ailo.nets.default_entropy_target`, ``-|A|``). Hopper's -6 (``-2|A|``) was
+    chosen on tuning seeds (results/hopper_late, results/hopper_ent_wide); no other task has been
+    screened. Experts (``ailo train-expert``) keep the action space's target, their measured recipe."""
 
 
 TASKS: dict[str, TaskSpec] = {
-    "hopper": TaskSpec("hopper", "Hopper-v5"),
+    "hopper": TaskSpec("hopper", "Hopper-v5", entropy_target=-6.0),
     "halfcheetah": TaskSpec("halfcheetah", "HalfCheetah-v5"),
     "walker": TaskSpec("walker", "Walker2d-v5"),
     "ant": TaskSpec("ant", "Ant-v5", obs_qpos_skip=2),

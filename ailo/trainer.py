@@ -26,6 +26,7 @@ from ailo.config import check_field, setting, to_dict, values_before
 from ailo.demos import Demos
 from ailo.errors import AiloError
 from ailo.evaluation import Evaluator
+from ailo.nets import default_entropy_target
 from ailo.tblog import write_events
 from ailo.ppo import MaxEntPPO, PPOConfig
 from ailo.rollout import collect
@@ -108,6 +109,9 @@ class Trainer:
         self.rng = np.random.default_rng(cfg.seed)
         self.torch_gen = torch.Generator().manual_seed(cfg.seed)
         self.vec = make_vec_env(self.spec, self.mismatch, cfg.ppo.n_envs, cfg.seed, cfg.ppo.env_workers)
+        if cfg.ppo.entropy_target is None and self.spec.entropy_target is not None:
+            # the task's own target, written into the run's config as the number it is
+            cfg = self.cfg = replace(cfg, ppo=replace(cfg.ppo, entropy_target=self.spec.entropy_target))
         if demos is not None:
             demos.check_task(self.spec.name, self.vec.observation_space.shape[0])
         self.demos, self.red = demos, red
@@ -271,7 +275,8 @@ class Trainer:
         """Everything that shapes the run's numbers, compared on resume: the task, l-MDP, algorithm,
         seed, PPO settings (but the env-process count), the algorithm's resolved settings and the
         content of the demonstrations and of RED."""
-        ppo = to_dict(replace(self.cfg.ppo, env_workers=1))
+        # the entropy target as applied (a number), so that "none" compares by what it meant
+        ppo = to_dict(replace(self.cfg.ppo, env_workers=1, entropy_target=self.ppo.entropy_target))
         return {"task": self.spec.name, "mismatch": str(self.mismatch), "algo": self.cfg.algo, "seed": self.cfg.seed,
                 **_keyed("ppo.", ppo), **_keyed("", to_dict(self.params)),
                 "demos": self.demos.digest() if self.demos is not None else None,
@@ -302,6 +307,9 @@ class Trainer:
                             "use a fresh --out folder") from None
         # a setting newer than the checkpoint: the writer ran as the setting's ``before`` value does
         before = {**_keyed("ppo.", values_before(self.cfg.ppo)), **_keyed("", values_before(self.params))}
+        if isinstance(saved, dict) and saved.get("ppo.entropy-target", 0.0) is None:
+            # written before fingerprints held the applied target: "none" was the action space's then
+            saved = {**saved, "ppo.entropy-target": default_entropy_target(self.vec.action_space)}
         now = self.fingerprint()
         for key in now:
             if saved.get(key, before.get(key)) != now[key]:

@@ -133,3 +133,29 @@ def test_target_kl_stops_the_epochs_early():
         batch = _batch(ppo, 256)
         runs[target] = ppo.update(batch, batch.env_reward, np.random.default_rng(0))["ppo_epochs"]
     assert runs[None] == 5 and runs[1e-6] < 2
+
+
+def test_hopper_learners_get_the_tasks_entropy_target_and_experts_keep_minus_the_action_dims():
+    """Hopper names its own target (-6, ``TaskSpec.entropy_target``): a run that gives none gets it,
+    written into its config as a number; a given target wins; a task without one keeps -|A| (here the
+    grid world's 0.5 log n) and its config's "none"; ``train-expert``'s recipe is the action space's."""
+    import math
+
+    from ailo.stages.train_expert import expert_ppo
+    from ailo.trainer import Trainer
+    from conftest import tiny_config
+
+    t = Trainer(tiny_config("rl", mismatch="heavy", iterations=1))
+    assert t.ppo.entropy_target == -6.0 and t.cfg.ppo.entropy_target == -6.0
+    assert t.cfg.to_dict()["ppo"]["entropy_target"] == -6.0 and t.fingerprint()["ppo.entropy-target"] == -6.0
+    t.close()
+    t = Trainer(tiny_config("rl", iterations=1, ppo={"entropy_target": -2.5}))
+    assert t.ppo.entropy_target == -2.5
+    t.close()
+    g = Trainer(tiny_config("rl", task="grid", iterations=1))
+    assert g.cfg.ppo.entropy_target is None and g.ppo.entropy_target == pytest.approx(0.5 * math.log(g.vec.action_space.n))
+    assert g.fingerprint()["ppo.entropy-target"] == g.ppo.entropy_target
+    g.close()
+    assert expert_ppo("hopper", None).entropy_target == -3.0
+    assert expert_ppo("walker", {"lr": "1e-4"}).entropy_target == -6.0
+    assert expert_ppo("hopper", {"entropy-target": "-6"}).entropy_target == -6.0

@@ -497,3 +497,38 @@ def test_every_setting_added_since_the_first_checkpoints_says_what_older_runs_ra
     resumed.load_state_dict(state)
     assert resumed.iteration == 1
     t.close(), resumed.close()
+
+
+def test_a_checkpoint_from_before_the_tasks_entropy_target_resumes_by_what_none_meant_then(tmp_path):
+    """Fingerprints once held ``ppo.entropy-target`` as given (none: -|A|, Hopper's -3). Hopper's own
+    target (-6) is applied when none is given: such a checkpoint resumes at -3 exactly and is refused,
+    naming both numbers, at the new default; other tasks' "none" meant what it means today."""
+    from ailo.checkpoint import load_state, save_state
+    from ailo.errors import AiloError
+    from ailo.trainer import Trainer
+    from conftest import same_rows, tiny_config
+
+    def old_checkpoint(task: str, folder):
+        t = Trainer(tiny_config("rl", task=task, iterations=3, ppo={"entropy_target": -3.0 if task == "hopper"
+                                                                    else None}))
+        t.step()
+        state = t.state_dict()
+        state["fingerprint"]["ppo.entropy-target"] = None                # as the older version wrote it
+        save_state(folder, "trainer", state, kind="checkpoint", versioned=True)
+        t.close()
+        return load_state(folder, "trainer", kind="checkpoint")
+
+    old = old_checkpoint("hopper", tmp_path / "hopper")
+    full = Trainer(tiny_config("rl", iterations=3, ppo={"entropy_target": -3.0}))
+    full.run()
+    resumed = Trainer(tiny_config("rl", iterations=3, ppo={"entropy_target": -3.0}))
+    resumed.load_state_dict(old)
+    resumed.run()
+    same_rows(full.rows, resumed.rows)
+    with pytest.raises(AiloError, match=r"written with ppo.entropy-target=-3.0, this run asks ppo.entropy-target=-6.0"):
+        Trainer(tiny_config("rl", iterations=3)).load_state_dict(old)
+    grid_old = old_checkpoint("grid", tmp_path / "grid")
+    g = Trainer(tiny_config("rl", task="grid", iterations=3))             # "none" is 0.5 log n, then and now
+    g.load_state_dict(grid_old)
+    assert g.iteration == 1
+    full.close(), resumed.close(), g.close()

@@ -61,16 +61,19 @@ def test_a_grid_runs_then_skips_then_resumes_a_killed_run(cluster, tmp_path):
     p = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     ck = [tmp_path / "runs" / "hopper" / f"gaifo-heavy-s{s}" / "checkpoint" / "trainer.json" for s in (0, 1)]
     t0 = time.time()
-    while not all(c.exists() for c in ck) and time.time() - t0 < 240 and p.poll() is None:
+    # generous: on a loaded 2-core machine the cluster's first runs can take minutes to reach a checkpoint
+    while not all(c.exists() for c in ck) and time.time() - t0 < 900 and p.poll() is None:
         time.sleep(0.5)
+    had_checkpoints = all(c.exists() for c in ck)
     killed = p.poll() is None
     if killed:
         p.send_signal(signal.SIGKILL)
     p.wait()
+    assert killed, "the sweep finished before both runs had a checkpoint"
+    assert had_checkpoints, f"the runs had no checkpoint {time.time() - t0:.0f} s after the sweep started"
     out = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-2000:]
     status = json.loads(out.stdout)["by_status"]
-    assert killed, "the sweep finished before both runs had a checkpoint"
     assert status == {"resumed": 2}, out.stderr
     for s in (0, 1):
         m = json.loads((tmp_path / "runs" / "hopper" / f"gaifo-heavy-s{s}" / "metrics.json").read_text())

@@ -91,7 +91,8 @@ class AILOParams(DiscParams):
                                  "learner does take the advice there (0: off).", min=0, before=0)
     advisor_bc_lr: float = setting(3e-4, "advisor-bc only: the learning rate of the cloning steps.", min=0.0,
                                    min_exclusive=True, before=3e-4)
-    advisor_temperature: float = setting(1.0, "beta of awr, in units of the weighted std of r_RED over the rollout.",
+    advisor_temperature: float = setting(3.0, "beta of awr, in units of the weighted std of r_RED over the rollout "
+                                              "(3 since results/hopper_advisor_temp; 1 before).",
                                          min=0.0, min_exclusive=True)
     advisor_advantage: str = setting("centered", "pg, model and reset: what multiplies grad log pi~: centered (r_RED "
                                                  "minus its weighted mean, or its state's mean with model and reset), "

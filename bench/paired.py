@@ -9,6 +9,10 @@ algorithm and over all pairs. A difference counts the seeds run with both values
 the base value, or with it alone, is listed as unpaired.
 
     python bench/paired.py results/hopper_entropy_screen --setting ppo.entropy-bonus --base reward
+
+``--ignore NAME`` leaves a setting out of the pairing key, for arms that a setting cannot change (the
+constant advisor reward is the same run at every advisor temperature): runs then pair across its
+values, and the output says which settings were ignored.
 """
 
 from __future__ import annotations
@@ -41,9 +45,9 @@ def _diff_cell(diffs: list[float]) -> str:
     return f"{mean:+.2f}" + (f" ± {std:.2f}" if std is not None else "") + f" (n={n})"
 
 
-def pairs(rows: list[dict], setting: str) -> tuple[dict, list[str]]:
+def pairs(rows: list[dict], setting: str, ignore: tuple[str, ...] = ()) -> tuple[dict, list[str]]:
     """``{(algo, mismatch, other settings): {seed: {value: row}}}`` and the runs.csv rows left out
-    (no such setting in their label)."""
+    (no such setting in their label); settings named in ``ignore`` are left out of the key."""
     from ailo.stages.report import label_settings, row_label
 
     groups: dict[tuple, dict] = defaultdict(lambda: defaultdict(dict))
@@ -54,14 +58,18 @@ def pairs(rows: list[dict], setting: str) -> tuple[dict, list[str]]:
             skipped.append(r["row"])
             continue
         value = settings.pop(setting)
+        for name in ignore:
+            settings.pop(name, None)
         others = ", ".join(f"{k}={v}" for k, v in sorted(settings.items()))
         groups[(r["algo"], r["mismatch"], others)][int(r["seed"])][value] = r
     return groups, skipped
 
 
-def table(rows: list[dict], setting: str, base: str) -> str:
+def table(rows: list[dict], setting: str, base: str, ignore: tuple[str, ...] = ()) -> str:
     """The markdown comparison; ValueError (with the fix) when the rows hold nothing to compare."""
-    groups, skipped = pairs(rows, setting)
+    if setting in ignore:
+        raise ValueError(f"--ignore {setting} is the setting compared: ignore only the others")
+    groups, skipped = pairs(rows, setting, ignore)
     if not groups:
         raise ValueError(f"no row label names {setting}: pass the setting the runs differ in")
     present = sorted({v for seeds in groups.values() for by_value in seeds.values() for v in by_value})
@@ -75,7 +83,8 @@ def table(rows: list[dict], setting: str, base: str) -> str:
         head += [f"{v} - {base}: final", "last 5", f"{v} higher (final)"]
     lines = [f"# Paired by seed: {setting} = {base} (base) against {', '.join(others)}", "",
              f"Each seed's final / last-5 normalized return, {base} -> {' / '.join(others)}; differences are "
-             f"mean ± sample std over the paired seeds.", "",
+             f"mean ± sample std over the paired seeds." + (
+                 f" Paired across {', '.join(ignore)} (left out of the pairing)." if ignore else ""), "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     per_algo: dict[tuple, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
     unpaired = []
@@ -130,6 +139,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("report", type=Path, help="a folder written by `ailo report` (runs.csv)")
     ap.add_argument("--setting", required=True, help="the setting the runs differ in, as the row labels name it")
     ap.add_argument("--base", required=True, help="the value the others are compared with (the default)")
+    ap.add_argument("--ignore", action="append", default=[], metavar="NAME",
+                    help="a setting left out of the pairing (one the compared arms cannot depend on); repeatable")
     args = ap.parse_args(argv)
     runs_csv = args.report / "runs.csv"
     if not runs_csv.is_file():
@@ -144,7 +155,7 @@ def main(argv: list[str] | None = None) -> None:
     if missing := [k for k in ("row", "algo", "mismatch", "seed", *METRICS) if rows and k not in rows[0]]:
         ap.error(f"{runs_csv} has no column {missing[0]!r}: pass a report written by `ailo report`")
     try:
-        sys.stdout.write(table(rows, args.setting, args.base))
+        sys.stdout.write(table(rows, args.setting, args.base, tuple(args.ignore)))
     except ValueError as e:
         ap.error(f"{runs_csv}: {e}")
 

@@ -252,10 +252,24 @@ def test_paired_sets_each_seed_beside_its_twin_and_refuses_a_setting_or_base_the
     assert "+0.10 ± 0.28 (n=2)" in ailo and "1 of 2" in ailo             # +0.3 and -0.1; sample std 0.283
     assert "| **all** | b | +0.10 ± 0.20 (n=3) | +0.13 ± 0.06 (n=3) | 2 of 3 |" in out   # last 5: +0.2, +0.1, +0.1
     assert "ailo heavy:2 seed 102 (b only)" in out
-    for bad in (["--setting", "y", "--base", "a"], ["--setting", "x", "--base", "c"]):
+    for bad in (["--setting", "y", "--base", "a"], ["--setting", "x", "--base", "c"],
+                ["--setting", "x", "--base", "a", "--ignore", "x"]):
         with pytest.raises(SystemExit) as e:
             paired.main([str(folder), *bad])
         assert e.value.code == 2
+    # a second setting splits the pairs; --ignore pairs across it again
+    with (folder / "runs.csv").open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(cols)
+        w.writerows([["ailo (x=\"a\", t=1.0)", "ailo", "heavy:2", 0, 0.5, 0.5],
+                     ["ailo (x=\"b\", t=3.0)", "ailo", "heavy:2", 0, 0.9, 0.8]])
+    with pytest.raises(SystemExit) as e:
+        paired.main([str(folder), "--setting", "x", "--base", "a"])
+    assert e.value.code == 2
+    capsys.readouterr()
+    paired.main([str(folder), "--setting", "x", "--base", "a", "--ignore", "t"])
+    out = capsys.readouterr().out
+    assert "Paired across t" in out and "| **all** | b | +0.40 (n=1) | +0.30 (n=1) | 1 of 1 |" in out
 
 
 def test_alpha_episodes_finds_the_rise_and_the_shortest_episodes_after_it_and_flags_a_collapse(tmp_path, capsys):

@@ -241,10 +241,14 @@ def test_paired_sets_each_seed_beside_its_twin_and_refuses_a_setting_or_base_the
             ["ailo (x=\"a\")", "ailo", "heavy:2", 101, 0.7, 0.7], ["ailo (x=\"b\")", "ailo", "heavy:2", 101, 0.6, 0.8],
             ["ailo (x=\"b\")", "ailo", "heavy:2", 102, 0.9, 0.9],          # no twin: left out of the differences
             ["gaifo (x=\"a\")", "gaifo", "heavy:2", 100, 0.2, 0.2], ["gaifo (x=\"b\")", "gaifo", "heavy:2", 100, 0.3, 0.3]]
-    with (folder / "runs.csv").open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(cols)
-        w.writerows(rows)
+
+    def write(rows):
+        with (folder / "runs.csv").open("w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(cols)
+            w.writerows(rows)
+
+    write(rows)
     paired.main([str(folder), "--setting", "x", "--base", "a"])
     out = capsys.readouterr().out
     ailo = next(line for line in out.splitlines() if line.startswith("| ailo | heavy:2"))
@@ -258,11 +262,8 @@ def test_paired_sets_each_seed_beside_its_twin_and_refuses_a_setting_or_base_the
             paired.main([str(folder), *bad])
         assert e.value.code == 2
     # a second setting splits the pairs; --ignore pairs across it again
-    with (folder / "runs.csv").open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(cols)
-        w.writerows([["ailo (x=\"a\", t=1.0)", "ailo", "heavy:2", 0, 0.5, 0.5],
-                     ["ailo (x=\"b\", t=3.0)", "ailo", "heavy:2", 0, 0.9, 0.8]])
+    write([["ailo (x=\"a\", t=1.0)", "ailo", "heavy:2", 0, 0.5, 0.5],
+           ["ailo (x=\"b\", t=3.0)", "ailo", "heavy:2", 0, 0.9, 0.8]])
     with pytest.raises(SystemExit) as e:
         paired.main([str(folder), "--setting", "x", "--base", "a"])
     assert e.value.code == 2

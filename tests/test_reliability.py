@@ -5,6 +5,7 @@ written and no user file touched; checkpoints resume exactly or refuse."""
 import hashlib
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -184,18 +185,27 @@ def test_kill_at_random_points_then_resume_is_exact_or_refused(files, tmp_path):
            "1536", *TINY, "--checkpoint-every", "1", "--resume"]
     rng = np.random.default_rng(0)
     kills = 0
-    for _ in range(15):
+    for _ in range(30):
         p = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-        time.sleep(float(rng.uniform(0.35, 0.9)) * duration)
+        t_start, wait = time.time(), float(rng.uniform(0.35, 0.9)) * duration
+        while p.poll() is None and time.time() - t_start < wait:
+            time.sleep(0.02)
         if p.poll() is None:
             p.send_signal(signal.SIGKILL)
             kills += 1
         p.wait()
-        if p.returncode == 0:
-            break
         if p.returncode == 2:                                 # a refusal must say why, in one line
             refused(subprocess.CompletedProcess(cmd, 2, "", p.stderr.read()))
             pytest.fail("a resume after kill -9 was refused")
+        if p.returncode == 0:
+            if kills >= 3:
+                break
+            # it finished before it was killed 3 times: the machine runs faster now than when the
+            # reference ran (other work beside the tests). Time the kills on a whole run of this
+            # speed (kills == 0: it ran from the start) or kill sooner, and start over.
+            duration = time.time() - t_start if kills == 0 else 0.8 * duration
+            shutil.rmtree(out)
+            kills = 0
     else:
         assert subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True).returncode == 0
     assert kills >= 3, kills

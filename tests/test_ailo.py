@@ -11,7 +11,7 @@ from ailo.nets import GaussianPolicy, RunningNorm, SquashedGaussianPolicy
 from ailo.ppo import MaxEntPPO, PPOConfig
 from ailo.red import REDConfig, pretrain_red
 from ailo.rewards import Discriminator, train_classifier
-from ailo.rollout import Batch
+from ailo.rollout import Batch, collect
 from ailo.trainer import TrainConfig, Trainer
 from conftest import same_rows, synthetic_hopper, tiny_config
 
@@ -471,3 +471,40 @@ def test_advisor_bc_makes_the_learner_take_the_advice_and_resumes_exactly(tmp_pa
                   _grid_demos(), None)
     with pytest.raises(AiloError, match="continuous action space"):
         AILO(ctx, AILOParams(advisor_bc=5))
+
+
+def test_split_reward_is_the_state_logit_plus_the_policies_log_ratio_and_carries_the_advice(tmp_path,
+                                                                                           hopper_demos_and_red):
+    """f-form=split: the learner's logit is D''s logit plus log pi~(a|s) - log pi(a|s) of the applied
+    action, recomputed here from the two policies; a distinct advisor's mean action then scores far
+    above the learner's at the expert states (the learned f_omega carries almost none of it); and a
+    run resumes exactly."""
+    demos, red = hopper_demos_and_red
+    c = _tiny_ailo()
+    c.algo_params = {"f-form": "split"}
+    t = Trainer(c, demos, red)
+    t.step()
+    algo, ppo = t.algo, t.ppo
+    batch = collect(t.vec, ppo.policy, ppo.normalize, 64, t.rng)
+    algo.update_models(batch)
+    s, raw = batch.flat("obs"), batch.flat("raw")
+    with torch.no_grad():
+        raw_t = torch.as_tensor(raw, dtype=torch.float32)
+        adv = algo.advisor.log_prob(torch.as_tensor(algo.norm.normalize(s), dtype=torch.float32), raw_t)
+        lrn = ppo.policy.log_prob(torch.as_tensor(ppo.normalize(s), dtype=torch.float32), raw_t)
+    expected = algo.reward_from(algo.d_state.logits(s) + (adv - lrn).double().numpy(), batch)
+    np.testing.assert_allclose(algo.reward(batch), expected, rtol=1e-5, atol=1e-5)
+    t.close()
+
+    split = _advice_of_a_distinct_advisor(demos, red, {"f-form": "split"})
+    net = _advice_of_a_distinct_advisor(demos, red, {})
+    assert split > 1.0 and split > net + 1.0, (split, net)
+
+    def config():
+        k = _tiny_ailo()
+        k.algo_params = {"f-form": "split"}
+        return k
+    a = Trainer(config(), demos, red)
+    a.run()
+    a.close()
+    same_rows(a.rows, _resumed_after_one_step(config, demos, red, tmp_path))

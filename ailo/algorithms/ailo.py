@@ -42,6 +42,7 @@ IS_MODES = ("self-normalized", "clipped", "plain")
 ADVANTAGES = ("centered", "standardized", "none")
 ADVISOR_UPDATES = ("awr", "pg", "reset", "model")
 ADVISOR_REWARDS = ("red", "constant")
+F_FORMS = ("net", "split")
 
 
 @dataclass
@@ -68,6 +69,11 @@ class AILOParams(DiscParams):
                                       "inputs (1: gp-coef on every input; 0: no penalty on the action, so f_omega may "
                                       "be as steep in the action as the advisor's samples make it).", min=0.0,
                                  before=1.0)
+    f_form: str = setting("net", "net | split: the learner's reward logit. net is Eq. 1's reward net f_omega; split is "
+                                 "Eq. 1's optimal logit in closed form, log rho_e/rho_pi(s) + log pi~(a|s) - log "
+                                 "pi(a|s), from the state classifier D' and the two policies' likelihoods of the "
+                                 "applied action, so every action-dependent part of the reward is the advice "
+                                 "(docs/algorithms/ailo.md).", choices=F_FORMS, before="net")
     advisor_reward: str = setting("red", "red | constant: the advisor's reward; constant (1 everywhere) is an "
                                          "ablation that leaves only the imitation of the learner's own actions.",
                                   choices=ADVISOR_REWARDS)
@@ -233,6 +239,8 @@ class AILO(Adversarial):
     def update_models(self, batch: Batch) -> dict:
         s, a = batch.flat("obs"), batch.flat("act")
         st = self.fit(self.d_state, self.d_state_opt, self.x_expert_states, self.d_state.features(s))
+        if self.p.f_form == "split":
+            return {**disc_metrics(st, prefix="d_state"), "f_advice": self.advice()}
         s_adv, a_adv = self.advisor_pairs()
         if self.p.advisor_contrast > 0:
             s_c, a_c = self.contrast_pairs(len(s))
@@ -253,11 +261,35 @@ class AILO(Adversarial):
         mean action) - f_omega(s_e, learner's mean action)`` over the expert states (0 where f_omega
         ignores the action)."""
         advisor, learner = self.mean_actions()
+        if self.p.f_form == "split":    # the state part cancels: only the policies' log-ratio is left
+            return float(np.mean(self.policy_log_ratio(self.expert_s, advisor)
+                                 - self.policy_log_ratio(self.expert_s, learner)))
         return float(np.mean(self.f.logits(self.expert_s, advisor) - self.f.logits(self.expert_s, learner)))
+
+    def policy_log_ratio(self, s: np.ndarray, applied: np.ndarray, raw: np.ndarray | None = None,
+                         logp_learner: np.ndarray | None = None) -> np.ndarray:
+        """``log pi~(a|s) - log pi(a|s)`` of applied actions (``raw``: their pre-squash samples, and
+        ``logp_learner``: the learner's log-likelihood of them, where the rollout already has them).
+        The two policies are of one family, so a squash's log-det is the same in both and cancels."""
+        ppo = self.ctx.ppo
+        if raw is None:
+            raw = self.advisor.raw_from_applied(applied)
+        raw_t = torch.as_tensor(raw, dtype=torch.float32).reshape(len(s), -1)
+        with torch.no_grad():
+            adv = self.advisor.log_prob_applied(torch.as_tensor(self.norm.normalize(s), dtype=torch.float32), raw_t)
+            if logp_learner is None:
+                logp_learner = ppo.policy.log_prob_applied(torch.as_tensor(ppo.normalize(s), dtype=torch.float32),
+                                                           raw_t).numpy()
+        return adv.double().numpy() - np.asarray(logp_learner, np.float64)
 
     # -- step 4 ---------------------------------------------------------------------------------
     def reward(self, batch: Batch) -> np.ndarray:
-        return self.reward_from(self.f.logits(batch.flat("obs"), batch.flat("act")), batch)
+        s = batch.flat("obs")
+        if self.p.f_form == "split":
+            logit = self.d_state.logits(s) + self.policy_log_ratio(s, batch.flat("act"), batch.flat("raw"),
+                                                                   batch.flat("logp_applied"))
+            return self.reward_from(logit, batch)
+        return self.reward_from(self.f.logits(s, batch.flat("act")), batch)
 
     # -- step 5 ---------------------------------------------------------------------------------
     def after_policy(self, batch: Batch) -> dict:

@@ -10,6 +10,8 @@ in the l-MDP (``tau``):
    as a classifier with the R1 penalty: the learner's reward is high on pairs like the advisor's.
    With ``advisor_contrast`` (default 0.5), that share of the fake rows is the learner's own
    actions at the expert states, ``(s_e, a ~ pi(.|s_e))``, which only the action tells apart.
+   With ``f_form="split"`` (an option) f_omega is not trained and the learner's logit is Eq. 1's
+   optimum in closed form, ``logit D'(s) + log pi~(a|s) - log pi(a|s)``.
 3. :meth:`AILO.reward` (step 4): ``r_t = reward_form(f_omega(s_t, a_t))``, optimized by the shared
    MaxEnt PPO.
 4. :meth:`AILO.after_policy` (step 5, Eq. 5): the advisor's importance-sampled score-function

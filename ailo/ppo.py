@@ -181,6 +181,13 @@ class MaxEntPPO:
         """An action drawn from the learner at raw observations ``obs``, as the env applies it."""
         return self.policy.applied_np(self.policy.act_np(self.normalize(obs), rng)[0])
 
+    def log_prob_applied(self, obs: np.ndarray, raw: np.ndarray) -> np.ndarray:
+        """The learner's log-likelihood, at raw observations ``obs``, of the applied actions made of the
+        raw samples ``raw``."""
+        with torch.no_grad():
+            o = torch.as_tensor(self.normalize(obs), dtype=torch.float32)
+            return self.policy.log_prob_applied(o, torch.as_tensor(raw, dtype=torch.float32)).numpy()
+
     # -- the pluggable reward --------------------------------------------------------------------
     def shaped_reward(self, batch: Batch, reward: np.ndarray) -> np.ndarray:
         """``r_t`` scaled by the return std if configured, minus ``alpha log pi(a_t|s_t)`` with

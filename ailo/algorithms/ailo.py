@@ -273,15 +273,14 @@ class AILO(Adversarial):
         """``log pi~(a|s) - log pi(a|s)`` of applied actions (``raw``: their pre-squash samples, and
         ``logp_learner``: the learner's log-likelihood of them, where the rollout already has them).
         The two policies are of one family, so a squash's log-det is the same in both and cancels."""
-        ppo = self.ctx.ppo
         if raw is None:
             raw = self.advisor.raw_from_applied(applied)
-        raw_t = torch.as_tensor(raw, dtype=torch.float32).reshape(len(s), -1)
+        raw = np.asarray(raw).reshape(len(s), -1)
         with torch.no_grad():
-            adv = self.advisor.log_prob_applied(torch.as_tensor(self.norm.normalize(s), dtype=torch.float32), raw_t)
-            if logp_learner is None:
-                logp_learner = ppo.policy.log_prob_applied(torch.as_tensor(ppo.normalize(s), dtype=torch.float32),
-                                                           raw_t).numpy()
+            adv = self.advisor.log_prob_applied(torch.as_tensor(self.norm.normalize(s), dtype=torch.float32),
+                                                torch.as_tensor(raw, dtype=torch.float32))
+        if logp_learner is None:
+            logp_learner = self.ctx.ppo.log_prob_applied(s, raw)
         return adv.double().numpy() - np.asarray(logp_learner, np.float64)
 
     # -- step 4 ---------------------------------------------------------------------------------

@@ -508,3 +508,55 @@ def test_split_reward_is_the_state_logit_plus_the_policies_log_ratio_and_carries
     a.run()
     a.close()
     same_rows(a.rows, _resumed_after_one_step(config, demos, red, tmp_path))
+
+
+def test_advisor_gamma_credits_an_action_with_the_discounted_r_red_that_follows_it(tmp_path, hopper_demos_and_red):
+    """advisor-gamma > 0: the advisor's score of a learner action is the GAE advantage of r_RED along
+    the learner's trajectory. With the critic at zero, a single r_RED at step k reaches the earlier
+    steps of its episode as (gamma * lambda)^(k - t), and stops at the episode's end; the critic is
+    then fit toward the returns; a run resumes exactly (critic and scale are checkpointed); other
+    advisor updates refuse it."""
+    demos, red = hopper_demos_and_red
+
+    def config():
+        c = _tiny_ailo()
+        c.algo_params = {"advisor-gamma": 0.9, "advisor-lambda": 0.8}
+        return c
+
+    t = Trainer(config(), demos, red)
+    algo = t.algo
+    batch = collect(t.vec, t.ppo.policy, t.ppo.normalize, 40, t.rng)
+    batch.terminated[:] = False
+    batch.truncated[:] = False
+    batch.truncated[20, 0] = True                 # env 0's episode ends at step 20
+    signal = np.zeros((40, batch.n_envs))
+    signal[15, 0] = 1.0
+    signal[25, 0] = 1.0                           # after the boundary: must not reach steps <= 20
+    with torch.no_grad():
+        algo.red_value.body[-1].weight.zero_()
+        algo.red_value.body[-1].bias.zero_()
+    adv, stats = algo.trajectory_advantage(batch, torch.as_tensor(signal.reshape(-1), dtype=torch.float32))
+    adv = adv.numpy().reshape(40, batch.n_envs)
+    scale = algo.red_scale.std[0]
+    expected = np.zeros(40)
+    for k in (15, 25):
+        start = 0 if k <= 20 else 21
+        expected[start:k + 1] = (0.72 ** (k - np.arange(start, k + 1))) / scale
+    np.testing.assert_allclose(adv[:, 0], expected, rtol=1e-5, atol=1e-6)
+    assert np.all(adv[:, 1:] == 0)
+    obs = torch.as_tensor(algo.norm.normalize(batch.obs[15, :1]), dtype=torch.float32)
+    with torch.no_grad():
+        assert float(algo.red_value(obs)) > 0.0   # the critic moved toward the return there
+    assert "advisor_value_loss" in stats
+    t.close()
+
+    a = Trainer(config(), demos, red)
+    a.run()
+    a.close()
+    assert "advisor_value_loss" in a.rows[-1] and np.isfinite(a.rows[-1]["advisor_value_loss"])
+    same_rows(a.rows, _resumed_after_one_step(config, demos, red, tmp_path))
+    grid = GridWorld()
+    ctx = Context(None, grid.observation_space, grid.action_space, np.random.default_rng(0), torch.Generator(),
+                  _grid_demos(), None)
+    with pytest.raises(AiloError, match="advisor-update=awr"):
+        AILO(ctx, AILOParams(advisor_gamma=0.9, advisor_update="model"))

@@ -20,7 +20,9 @@ in the l-MDP (``tau``):
    truncated from above, and ``b`` the weighted mean of r_RED (:func:`advisor_surrogate`). The
    default estimator is advantage-weighted regression (:func:`advisor_awr_loss`); ``model``
    optimizes Eq. 4 through a dynamics model fit to the learner's transitions, and ``reset`` (a
-   privileged diagnostic) through the simulator put into the expert states.
+   privileged diagnostic) through the simulator put into the expert states. With ``advisor_gamma``
+   > 0 (an option beyond the paper) awr and pg score each learner action by its GAE advantage of
+   r_RED along the learner's trajectory instead of its own transition's r_RED.
 
 docs/algorithms/ailo.md gives each equation's function, the choices the paper leaves open and why.
 """
@@ -36,9 +38,9 @@ from ailo.algorithms.adversarial import Adversarial, DiscParams, disc_metrics
 from ailo.config import setting
 from ailo.dynamics import DynamicsModel
 from ailo.errors import AiloError
-from ailo.nets import make_policy
+from ailo.nets import RunningNorm, ValueNet, make_policy
 from ailo.tasks import set_state_from_obs
-from ailo.rollout import Batch
+from ailo.rollout import Batch, gae
 
 IS_MODES = ("self-normalized", "clipped", "plain")
 ADVANTAGES = ("centered", "standardized", "none")
@@ -102,6 +104,14 @@ class AILOParams(DiscParams):
     advisor_temperature: float = setting(3.0, "beta of awr, in units of the weighted std of r_RED over the rollout "
                                               "(3 since results/hopper_advisor_temp; 1 before).",
                                          min=0.0, min_exclusive=True)
+    advisor_gamma: float = setting(0.0, "awr and pg: discount of r_RED in the score of each learner action the advisor "
+                                        "learns from. 0 is Eq. 4 (one step: the transition's r_RED); above 0 the "
+                                        "score is the GAE advantage of r_RED along the learner's trajectory, with a "
+                                        "critic of r_RED under the learner, so an action is advised for the expert-"
+                                        "like transitions it leads to, not only its own (beyond the paper; "
+                                        "docs/algorithms/ailo.md).", min=0.0, max=0.999, before=0.0)
+    advisor_lambda: float = setting(0.95, "advisor-gamma > 0 only: GAE lambda of the advisor's advantage.", min=0.0,
+                                    max=1.0, before=0.95)
     advisor_advantage: str = setting("centered", "pg, model and reset: what multiplies grad log pi~: centered (r_RED "
                                                  "minus its weighted mean, or its state's mean with model and reset), "
                                                  "standardized (also divided by its std) or none.",
@@ -196,6 +206,10 @@ class AILO(Adversarial):
             if p.advisor_actions < 2 and p.advisor_advantage != "none":
                 raise AiloError(f"advisor-update={p.advisor_update} compares the advisor's actions at each expert "
                                 f"state, so it needs advisor-actions >= 2: pass --param ailo.advisor-actions=4")
+        if p.advisor_gamma > 0 and p.advisor_update not in ("awr", "pg"):
+            raise AiloError(f"advisor-gamma scores the learner's actions along its trajectories, which "
+                            f"advisor-update={p.advisor_update} does not use: pass advisor-update=awr or "
+                            f"advisor-gamma=0")
         if p.advisor_bc > 0 and self.n_actions is not None:
             raise AiloError("advisor-bc moves the learner's mean action onto the advisor's, which needs a "
                             "continuous action space: use advisor-bc=0 on this task")
@@ -218,6 +232,12 @@ class AILO(Adversarial):
             self.dyn = DynamicsModel(self.obs_dim, self.act_dim, self.norm, p.model_hidden)
             self.dyn_opt = self.adam(self.dyn, p.model_lr)
             self.state = AILO.state + ("dyn", "dyn_opt")
+        if p.advisor_gamma > 0:
+            # the learner's value of r_RED (in units of r_RED's running std), for the advisor's advantage
+            self.red_value = ValueNet(self.obs_dim, p.advisor_hidden)
+            self.red_value_opt = self.adam(self.red_value, 1e-3)
+            self.red_scale = RunningNorm(1)
+            self.state = self.state + ("red_value", "red_value_opt", "red_scale")
 
     # -- steps 2 and 3 --------------------------------------------------------------------------
     def expert_state_rows(self) -> np.ndarray:
@@ -332,6 +352,9 @@ class AILO(Adversarial):
         """``awr`` and ``pg``: the advisor's update estimated from the learner's rollout."""
         p = self.p
         signal = r_red if p.advisor_reward == "red" else torch.ones_like(r_red)
+        extra = {}
+        if p.advisor_gamma > 0:
+            signal, extra = self.trajectory_advantage(batch, signal)
         logp_beh = torch.as_tensor(batch.flat("logp_applied"), dtype=torch.float32)
         obs_t = torch.as_tensor(self.norm.normalize(batch.flat("obs")), dtype=torch.float32)
         raw_t = torch.as_tensor(batch.flat("raw"), dtype=torch.float32)
@@ -345,7 +368,36 @@ class AILO(Adversarial):
                                                 p.advisor_advantage)
             self.advisor_step(loss)
         self.advisor.sync_numpy()
-        return {"advisor_loss": float(loss.detach()), **stats}
+        return {"advisor_loss": float(loss.detach()), **stats, **extra}
+
+    def trajectory_advantage(self, batch: Batch, signal: torch.Tensor) -> tuple[torch.Tensor, dict]:
+        """``advisor-gamma > 0``: each learner action's GAE advantage of ``signal`` (r_RED, or the
+        constant of the ablation) under the learner's value of it, ``V``; then ``V`` is fit to the
+        GAE returns (``advisor-updates`` epochs of minibatches of 256). ``signal`` is divided by its
+        running std, so that ``V`` regresses targets of order 1 whatever r_RED's scale; ``V``'s Adam lr
+        is 1e-3 (annealed with the advisor's)."""
+        p, T, N = self.p, batch.n_steps, batch.n_envs
+        r = signal.double().numpy()
+        self.red_scale.update(r.reshape(-1, 1))
+        r = (r / self.red_scale.std[0]).reshape(T, N)
+        obs = torch.as_tensor(self.norm.normalize(batch.flat("obs")), dtype=torch.float32)
+        nxt = torch.as_tensor(self.norm.normalize(batch.flat("next_obs")), dtype=torch.float32)
+        with torch.no_grad():
+            v = self.red_value(obs).double().numpy().reshape(T, N)
+            v_next = self.red_value(nxt).double().numpy().reshape(T, N)
+        adv, ret = gae(r, v, v_next, batch.terminated, batch.done, p.advisor_gamma, p.advisor_lambda)
+        ret_t = torch.as_tensor(ret.reshape(-1), dtype=torch.float32)
+        n, mb = T * N, min(256, T * N)
+        for _ in range(p.advisor_updates):
+            perm = torch.as_tensor(self.ctx.rng.permutation(n))
+            for i in range(0, n - mb + 1, mb):
+                idx = perm[i:i + mb]
+                loss = (self.red_value(obs[idx]) - ret_t[idx]).pow(2).mean()
+                self.red_value_opt.zero_grad(set_to_none=True)
+                loss.backward()
+                self.red_value_opt.step()
+        return (torch.as_tensor(adv.reshape(-1), dtype=torch.float32),
+                {"advisor_value_loss": float(loss.detach()), "advisor_value_mean": float(v.mean())})
 
     def advisor_step(self, loss: torch.Tensor) -> None:
         """One Adam step of the advisor on ``loss`` (plus its entropy bonus), its log-std floored."""

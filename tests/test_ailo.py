@@ -514,8 +514,8 @@ def test_advisor_gamma_credits_an_action_with_the_discounted_r_red_that_follows_
     """advisor-gamma > 0: the advisor's score of a learner action is the GAE advantage of r_RED along
     the learner's trajectory. With the critic at zero, a single r_RED at step k reaches the earlier
     steps of its episode as (gamma * lambda)^(k - t), and stops at the episode's end; the critic is
-    then fit toward the returns; a run resumes exactly (critic and scale are checkpointed); other
-    advisor updates refuse it."""
+    then fit toward the returns; a run resumes exactly (critic and scale are checkpointed); the
+    model advisor, one-step by construction, builds no critic."""
     demos, red = hopper_demos_and_red
 
     def config():
@@ -555,8 +555,8 @@ def test_advisor_gamma_credits_an_action_with_the_discounted_r_red_that_follows_
     a.close()
     assert "advisor_value_loss" in a.rows[-1] and np.isfinite(a.rows[-1]["advisor_value_loss"])
     same_rows(a.rows, _resumed_after_one_step(config, demos, red, tmp_path))
-    grid = GridWorld()
-    ctx = Context(None, grid.observation_space, grid.action_space, np.random.default_rng(0), torch.Generator(),
-                  _grid_demos(), None)
-    with pytest.raises(AiloError, match="advisor-update=awr"):
-        AILO(ctx, AILOParams(advisor_gamma=0.9, advisor_update="model"))
+    m = _tiny_ailo()
+    m.algo_params = {"advisor-gamma": 0.9, "advisor-update": "model"}
+    model = Trainer(m, demos, red)
+    assert not model.algo.multi_step and not hasattr(model.algo, "red_value")
+    model.close()

@@ -109,7 +109,8 @@ class AILOParams(DiscParams):
                                         "score is the GAE advantage of r_RED along the learner's trajectory, with a "
                                         "critic of r_RED under the learner, so an action is advised for the expert-"
                                         "like transitions it leads to, not only its own (beyond the paper; "
-                                        "docs/algorithms/ailo.md).", min=0.0, max=0.999, before=0.0)
+                                        "docs/algorithms/ailo.md). model and reset score one step by "
+                                        "construction and do not read it.", min=0.0, max=0.999, before=0.0)
     advisor_lambda: float = setting(0.95, "advisor-gamma > 0 only: GAE lambda of the advisor's advantage.", min=0.0,
                                     max=1.0, before=0.95)
     advisor_advantage: str = setting("centered", "pg, model and reset: what multiplies grad log pi~: centered (r_RED "
@@ -194,6 +195,8 @@ class AILO(Adversarial):
 
     def build(self) -> None:
         p, ctx = self.p, self.ctx
+        # model and reset score one step from the expert states by construction: advisor-gamma is for awr and pg
+        self.multi_step = p.advisor_gamma > 0 and p.advisor_update in ("awr", "pg")
         if p.advisor_update == "reset":
             task = ctx.task
             if task is None or task.obs_qpos_skip is None or ctx.make_env is None:
@@ -206,10 +209,6 @@ class AILO(Adversarial):
             if p.advisor_actions < 2 and p.advisor_advantage != "none":
                 raise AiloError(f"advisor-update={p.advisor_update} compares the advisor's actions at each expert "
                                 f"state, so it needs advisor-actions >= 2: pass --param ailo.advisor-actions=4")
-        if p.advisor_gamma > 0 and p.advisor_update not in ("awr", "pg"):
-            raise AiloError(f"advisor-gamma scores the learner's actions along its trajectories, which "
-                            f"advisor-update={p.advisor_update} does not use: pass advisor-update=awr or "
-                            f"advisor-gamma=0")
         if p.advisor_bc > 0 and self.n_actions is not None:
             raise AiloError("advisor-bc moves the learner's mean action onto the advisor's, which needs a "
                             "continuous action space: use advisor-bc=0 on this task")
@@ -232,7 +231,7 @@ class AILO(Adversarial):
             self.dyn = DynamicsModel(self.obs_dim, self.act_dim, self.norm, p.model_hidden)
             self.dyn_opt = self.adam(self.dyn, p.model_lr)
             self.state = AILO.state + ("dyn", "dyn_opt")
-        if p.advisor_gamma > 0:
+        if self.multi_step:
             # the learner's value of r_RED (in units of r_RED's running std), for the advisor's advantage
             self.red_value = ValueNet(self.obs_dim, p.advisor_hidden)
             self.red_value_opt = self.adam(self.red_value, 1e-3)
@@ -353,7 +352,7 @@ class AILO(Adversarial):
         p = self.p
         signal = r_red if p.advisor_reward == "red" else torch.ones_like(r_red)
         extra = {}
-        if p.advisor_gamma > 0:
+        if self.multi_step:
             signal, extra = self.trajectory_advantage(batch, signal)
         logp_beh = torch.as_tensor(batch.flat("logp_applied"), dtype=torch.float32)
         obs_t = torch.as_tensor(self.norm.normalize(batch.flat("obs")), dtype=torch.float32)

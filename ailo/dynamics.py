@@ -15,7 +15,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from ailo.nets import RunningNorm, mlp
+from ailo.nets import RunningNorm, fit_regression, mlp
 
 BATCH = 256
 """Rows per Adam step of :meth:`DynamicsModel.fit`."""
@@ -38,18 +38,7 @@ class DynamicsModel(nn.Module):
             rng: np.random.Generator) -> float:
         """``epochs`` passes over the triples in shuffled minibatches of :data:`BATCH` rows; returns
         the mean squared error (in normalized units) of the last pass."""
-        x, y = self.inputs(s, a), self.targets(s, s_next)
-        losses: list[float] = []
-        for _ in range(epochs):
-            losses = []
-            order = rng.permutation(len(x))
-            for i in range(0, len(x), BATCH):
-                idx = torch.as_tensor(order[i:i + BATCH])
-                loss = (self.net(x[idx]) - y[idx]).pow(2).mean()
-                opt.zero_grad(set_to_none=True)
-                loss.backward()
-                opt.step()
-                losses.append(float(loss.detach()))
+        losses = fit_regression(self.net, opt, self.inputs(s, a), self.targets(s, s_next), epochs, BATCH, rng)
         return float(np.mean(losses)) if losses else float("nan")
 
     def predict(self, s: np.ndarray, a: np.ndarray) -> np.ndarray:

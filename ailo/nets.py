@@ -38,6 +38,24 @@ def mlp(in_dim: int, out_dim: int, hidden: Sequence[int], activation=nn.Tanh, ou
     return nn.Sequential(*layers)
 
 
+def fit_regression(net: nn.Module, opt: torch.optim.Optimizer, x: torch.Tensor, y: torch.Tensor, epochs: int,
+                   batch: int, rng: np.random.Generator) -> list[float]:
+    """``epochs`` passes of mean-squared-error regression of ``net(x)`` onto ``y`` in shuffled minibatches
+    of ``batch`` rows (the last one may be smaller); returns the losses of the last pass."""
+    losses: list[float] = []
+    for _ in range(epochs):
+        losses = []
+        order = rng.permutation(len(x))
+        for i in range(0, len(x), batch):
+            idx = torch.as_tensor(order[i:i + batch])
+            loss = (net(x[idx]) - y[idx]).pow(2).mean()
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            losses.append(float(loss.detach()))
+    return losses
+
+
 class RunningNorm:
     """Running mean/variance of observations (Chan et al. parallel update), float64.
 

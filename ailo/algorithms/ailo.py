@@ -38,7 +38,7 @@ from ailo.algorithms.adversarial import Adversarial, DiscParams, disc_metrics
 from ailo.config import setting
 from ailo.dynamics import DynamicsModel
 from ailo.errors import AiloError
-from ailo.nets import RunningNorm, ValueNet, make_policy
+from ailo.nets import RunningNorm, ValueNet, fit_regression, make_policy
 from ailo.tasks import set_state_from_obs
 from ailo.rollout import Batch, gae
 
@@ -385,18 +385,11 @@ class AILO(Adversarial):
             v = self.red_value(obs).double().numpy().reshape(T, N)
             v_next = self.red_value(nxt).double().numpy().reshape(T, N)
         adv, ret = gae(r, v, v_next, batch.terminated, batch.done, p.advisor_gamma, p.advisor_lambda)
-        ret_t = torch.as_tensor(ret.reshape(-1), dtype=torch.float32)
-        n, mb = T * N, min(256, T * N)
-        for _ in range(p.advisor_updates):
-            perm = torch.as_tensor(self.ctx.rng.permutation(n))
-            for i in range(0, n - mb + 1, mb):
-                idx = perm[i:i + mb]
-                loss = (self.red_value(obs[idx]) - ret_t[idx]).pow(2).mean()
-                self.red_value_opt.zero_grad(set_to_none=True)
-                loss.backward()
-                self.red_value_opt.step()
+        losses = fit_regression(self.red_value, self.red_value_opt, obs,
+                                torch.as_tensor(ret.reshape(-1), dtype=torch.float32), p.advisor_updates, 256,
+                                self.ctx.rng)
         return (torch.as_tensor(adv.reshape(-1), dtype=torch.float32),
-                {"advisor_value_loss": float(loss.detach()), "advisor_value_mean": float(v.mean())})
+                {"advisor_value_loss": losses[-1], "advisor_value_mean": float(v.mean())})
 
     def advisor_step(self, loss: torch.Tensor) -> None:
         """One Adam step of the advisor on ``loss`` (plus its entropy bonus), its log-std floored."""

@@ -97,6 +97,12 @@ class RunningNorm:
         """``sqrt(var + eps)``: the scale :meth:`normalize` divides by."""
         return 1.0 / self._inv_std
 
+    @property
+    def rms(self) -> np.ndarray:
+        """``sqrt(mean**2 + var + eps)``: the root mean square, a scale for signals whose mean is not
+        removed (unlike :attr:`std`, it is 1 for a constant 1, not ``sqrt(eps)``)."""
+        return np.sqrt(self.mean**2 + self.var + self.eps)
+
     def normalize(self, x: np.ndarray) -> np.ndarray:
         z = (x - self.mean) * self._inv_std
         np.minimum(z, self.clip, out=z)

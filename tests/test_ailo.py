@@ -537,7 +537,7 @@ def test_advisor_gamma_credits_an_action_with_the_discounted_r_red_that_follows_
         algo.red_value.body[-1].bias.zero_()
     adv, stats = algo.trajectory_advantage(batch, torch.as_tensor(signal.reshape(-1), dtype=torch.float32))
     adv = adv.numpy().reshape(40, batch.n_envs)
-    scale = algo.red_scale.std[0]
+    scale = algo.red_scale.rms[0]
     expected = np.zeros(40)
     for k in (15, 25):
         start = 0 if k <= 20 else 21
@@ -548,6 +548,17 @@ def test_advisor_gamma_credits_an_action_with_the_discounted_r_red_that_follows_
     with torch.no_grad():
         assert float(algo.red_value(obs)) > 0.0   # the critic moved toward the return there
     assert "advisor_value_loss" in stats
+    # the ablation's constant signal is scaled by its RMS (1), not by its std (0): its advantages stay
+    # of order 1 (a survival count of the next steps, at most 1 / (1 - gamma * lambda) with V at zero)
+    c_trainer = Trainer(config(), demos, red)
+    const = c_trainer.algo
+    with torch.no_grad():
+        const.red_value.body[-1].weight.zero_()
+        const.red_value.body[-1].bias.zero_()
+    adv_c, _ = const.trajectory_advantage(batch, torch.ones(40 * batch.n_envs))
+    assert const.red_scale.rms[0] == pytest.approx(1.0)
+    assert 0.9 < float(adv_c.max()) <= 1 / (1 - 0.72) + 1e-4
+    c_trainer.close()
     t.close()
 
     a = Trainer(config(), demos, red)

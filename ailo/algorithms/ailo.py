@@ -373,12 +373,13 @@ class AILO(Adversarial):
         """``advisor-gamma > 0``: each learner action's GAE advantage of ``signal`` (r_RED, or the
         constant of the ablation) under the learner's value of it, ``V``; then ``V`` is fit to the
         GAE returns (``advisor-updates`` epochs of minibatches of 256). ``signal`` is divided by its
-        running std, so that ``V`` regresses targets of order 1 whatever r_RED's scale; ``V``'s Adam lr
-        is 1e-3 (annealed with the advisor's)."""
+        running root mean square, so that ``V`` regresses targets of order 1 whatever r_RED's scale,
+        the ablation's constant included (its std is 0); ``V``'s Adam lr is 1e-3 (annealed with the
+        advisor's)."""
         p, T, N = self.p, batch.n_steps, batch.n_envs
         r = signal.double().numpy()
         self.red_scale.update(r.reshape(-1, 1))
-        r = (r / self.red_scale.std[0]).reshape(T, N)
+        r = (r / self.red_scale.rms[0]).reshape(T, N)
         obs = torch.as_tensor(self.norm.normalize(batch.flat("obs")), dtype=torch.float32)
         nxt = torch.as_tensor(self.norm.normalize(batch.flat("next_obs")), dtype=torch.float32)
         with torch.no_grad():

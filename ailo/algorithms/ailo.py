@@ -232,7 +232,7 @@ class AILO(Adversarial):
             self.dyn_opt = self.adam(self.dyn, p.model_lr)
             self.state = AILO.state + ("dyn", "dyn_opt")
         if self.multi_step:
-            # the learner's value of r_RED (in units of r_RED's running std), for the advisor's advantage
+            # the learner's value of r_RED (in units of r_RED's running RMS), for the advisor's advantage
             self.red_value = ValueNet(self.obs_dim, p.advisor_hidden)
             self.red_value_opt = self.adam(self.red_value, 1e-3)
             self.red_scale = RunningNorm(1)

@@ -523,8 +523,13 @@ def test_advisor_gamma_credits_an_action_with_the_discounted_r_red_that_follows_
         c.algo_params = {"advisor-gamma": 0.9, "advisor-lambda": 0.8}
         return c
 
+    def critic_at_zero(trainer):
+        with torch.no_grad():
+            trainer.algo.red_value.body[-1].weight.zero_()
+            trainer.algo.red_value.body[-1].bias.zero_()
+        return trainer.algo
+
     t = Trainer(config(), demos, red)
-    algo = t.algo
     batch = collect(t.vec, t.ppo.policy, t.ppo.normalize, 40, t.rng)
     batch.terminated[:] = False
     batch.truncated[:] = False
@@ -532,9 +537,7 @@ def test_advisor_gamma_credits_an_action_with_the_discounted_r_red_that_follows_
     signal = np.zeros((40, batch.n_envs))
     signal[15, 0] = 1.0
     signal[25, 0] = 1.0                           # after the boundary: must not reach steps <= 20
-    with torch.no_grad():
-        algo.red_value.body[-1].weight.zero_()
-        algo.red_value.body[-1].bias.zero_()
+    algo = critic_at_zero(t)
     adv, stats = algo.trajectory_advantage(batch, torch.as_tensor(signal.reshape(-1), dtype=torch.float32))
     adv = adv.numpy().reshape(40, batch.n_envs)
     scale = algo.red_scale.rms[0]
@@ -551,10 +554,7 @@ def test_advisor_gamma_credits_an_action_with_the_discounted_r_red_that_follows_
     # the ablation's constant signal is scaled by its RMS (1), not by its std (0): its advantages stay
     # of order 1 (a survival count of the next steps, at most 1 / (1 - gamma * lambda) with V at zero)
     c_trainer = Trainer(config(), demos, red)
-    const = c_trainer.algo
-    with torch.no_grad():
-        const.red_value.body[-1].weight.zero_()
-        const.red_value.body[-1].bias.zero_()
+    const = critic_at_zero(c_trainer)
     adv_c, _ = const.trajectory_advantage(batch, torch.ones(40 * batch.n_envs))
     assert const.red_scale.rms[0] == pytest.approx(1.0)
     assert 0.9 < float(adv_c.max()) <= 1 / (1 - 0.72) + 1e-4

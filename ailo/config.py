@@ -6,7 +6,9 @@ keys may use dashes, unknown keys are errors, values are coerced to the field's 
 against its bounds, and non-finite numbers are refused unless the field allows them. Every
 failure is an :class:`ailo.errors.AiloError` whose one line names the setting and the fix.
 :func:`check` runs the same checks on a config built in code (each config class calls it from
-``__post_init__``), so a bad value fails where the config is made, not deep inside a run.
+``__post_init__``), so a bad value fails where the config is made, not deep inside a run. A
+setting that one mode of a config reads and the others ignore declares it with ``only``: set away
+from its default where it is not read, it is refused, so that no value is silently unused.
 """
 
 from __future__ import annotations
@@ -14,20 +16,23 @@ from __future__ import annotations
 import math
 import typing
 from dataclasses import MISSING, field, fields
-from typing import Any
+from typing import Any, Callable
 
 from ailo.errors import AiloError
 
 
 def setting(default: Any, help: str, *, min: float | None = None, max: float | None = None,  # noqa: A002
             min_exclusive: bool = False, choices: tuple | None = None, finite: bool = True,
-            optional: bool = False, before: Any = MISSING) -> Any:
+            optional: bool = False, before: Any = MISSING,
+            only: tuple[Callable[[Any], bool], str] | None = None) -> Any:
     """A dataclass field with its help, bounds (``min``/``max``; ``min_exclusive`` for ``> min``),
     allowed ``choices`` and whether ``None`` is allowed (``optional``). ``before``, for a setting
     added after runs were already saved: the value with which it reproduces the versions that
-    lacked it (a checkpoint without the setting then resumes where the setting has that value)."""
+    lacked it (a checkpoint without the setting then resumes where the setting has that value).
+    ``only``, for a setting that is read in one mode alone: ``(applies(cfg), "the mode as a user
+    writes it")``; :func:`check` refuses a value other than the default where ``applies`` is false."""
     meta = {"help": help, "min": min, "max": max, "min_exclusive": min_exclusive, "choices": choices,
-            "finite": finite, "optional": optional, "before": before}
+            "finite": finite, "optional": optional, "before": before, "only": only}
     if isinstance(default, (list, dict)):
         raise TypeError("use a tuple for a sequence default")
     return field(default=default, metadata=meta)
@@ -39,10 +44,16 @@ def _default(f) -> Any:
     return ",".join(str(v) for v in default) if isinstance(default, tuple) else default
 
 
+def _help(f) -> str:
+    """A field's help, with the mode that reads it where it declares one (``only``)."""
+    text, only = f.metadata.get("help", ""), f.metadata.get("only")
+    return f"{text} Read only with {only[1]}." if only else text
+
+
 def help_of(cls: type, name: str) -> str:
     """The help text of ``cls.name`` with its default, for ``--help`` and the docs."""
     f = {f.name: f for f in fields(cls)}[name]
-    return f"{f.metadata.get('help', '')} [default: {_default(f)}]"
+    return f"{_help(f)} [default: {_default(f)}]"
 
 
 def settings_table(cls: type) -> list[tuple[str, str, str]]:
@@ -52,7 +63,7 @@ def settings_table(cls: type) -> list[tuple[str, str, str]]:
     for f in fields(cls):
         default = _default(f)
         shown = "none" if default is None else str(default).lower() if isinstance(default, bool) else str(default)
-        rows.append((f.name.replace("_", "-"), shown, f.metadata.get("help", "")))
+        rows.append((f.name.replace("_", "-"), shown, _help(f)))
     return rows
 
 
@@ -144,10 +155,18 @@ def check_field(f, value: Any) -> None:
 
 
 def check(cfg: Any) -> None:
-    """Check every field of a config instance against its declaration."""
+    """Check every field of a config instance against its declaration, then that no setting is set
+    where it is not read (``only``)."""
     for f in fields(cfg):
         if f.metadata:
             check_field(f, getattr(cfg, f.name))
+    for f in fields(cfg):
+        only = f.metadata.get("only")
+        value = getattr(cfg, f.name)
+        if only is not None and value != f.default and not only[0](cfg):
+            key = f.name.replace("_", "-")
+            shown = ",".join(map(str, value)) if isinstance(value, tuple) else value
+            raise AiloError(f"setting {key}={shown} is not read without {only[1]}: drop it, or also set {only[1]}")
 
 
 def build(cls: type, overrides: dict | None = None, what: str | None = None) -> Any:

@@ -43,6 +43,7 @@ NOISE_LEVELS = (0.0, 0.2, 0.5, 1.0, 2.0)
 CALIBRATIONS = ("noise-curve", "heldout")
 #: Fewest distinct transitions RED is fit on (the grid world's expert makes 5).
 MIN_TRANSITIONS = 5
+_NOISE_CURVE = (lambda c: c.calibration == "noise-curve", "calibration=noise-curve")
 
 
 @dataclass
@@ -61,9 +62,9 @@ class REDConfig:
                                               "noise-perturbed expert pairs) or heldout (ln 2 / median held-out "
                                               "error).", choices=CALIBRATIONS)
     target_levels: tuple = setting((0.2, 0.5, 1.0), "N/S levels of the noise-curve fit.", min=0.0,
-                                   min_exclusive=True)
+                                   min_exclusive=True, only=_NOISE_CURVE)
     target_scores: tuple = setting((0.75, 0.35, 0.08), "Mean scores the noise-curve fit aims for at target-levels.",
-                                   min=0.0, min_exclusive=True, max=0.999999)
+                                   min=0.0, min_exclusive=True, max=0.999999, only=_NOISE_CURVE)
 
     def __post_init__(self) -> None:
         check(self)

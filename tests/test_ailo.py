@@ -567,7 +567,47 @@ def test_advisor_gamma_credits_an_action_with_the_discounted_r_red_that_follows_
     assert "advisor_value_loss" in a.rows[-1] and np.isfinite(a.rows[-1]["advisor_value_loss"])
     same_rows(a.rows, _resumed_after_one_step(config, demos, red, tmp_path))
     m = _tiny_ailo()
-    m.algo_params = {"advisor-gamma": 0.9, "advisor-update": "model"}
-    model = Trainer(m, demos, red)
-    assert not model.algo.multi_step and not hasattr(model.algo, "red_value")
-    model.close()
+    m.algo_params = {"advisor-gamma": 0.9, "advisor-update": "model"}      # model scores one step: refused
+    with pytest.raises(AiloError, match="advisor-gamma=0.9 is not read without"):
+        Trainer(m, demos, red)
+
+
+# (setting, a value other than its default, settings under which it is read, settings under which it is not)
+MODE_SETTINGS = [
+    ("advisor-contrast", 0.2, {}, {"f-form": "split"}),
+    ("f-action-gp", 0.0, {}, {"f-form": "split"}),
+    ("model-hidden", "32,32", {"advisor-update": "model"}, {}),
+    ("model-lr", 0.01, {"advisor-update": "model"}, {"advisor-update": "reset"}),
+    ("model-epochs", 2, {"advisor-update": "model"}, {}),
+    ("advisor-bc-lr", 1e-3, {"advisor-bc": 5}, {}),
+    ("advisor-temperature", 1.0, {}, {"advisor-update": "pg"}),
+    ("advisor-gamma", 0.9, {"advisor-update": "pg"}, {"advisor-update": "model"}),
+    ("advisor-lambda", 0.8, {"advisor-gamma": 0.9}, {}),
+    ("advisor-advantage", "none", {"advisor-update": "pg"}, {}),
+    ("is-weights", "plain", {}, {"advisor-update": "model"}),
+    ("is-clip", 5.0, {"advisor-update": "pg"}, {"is-weights": "plain"}),
+]
+
+
+@pytest.mark.parametrize("key, value, read, unread", MODE_SETTINGS, ids=[c[0] for c in MODE_SETTINGS])
+def test_a_setting_of_one_mode_is_refused_where_that_mode_is_off(key, value, read, unread):
+    """A value the run would not read fails where the config is made, with one line naming the mode it
+    needs; the same value is taken where the mode is on, and the default is taken everywhere."""
+    from ailo.config import build
+    name = key.replace("-", "_")
+    typed = getattr(build(AILOParams, {**read, key: value}), name)
+    assert typed != getattr(AILOParams(), name)
+    with pytest.raises(AiloError, match=rf"^setting {key}=\S+ is not read without .+: drop it, or also set ") as e:
+        build(AILOParams, {**unread, key: value})
+    assert "\n" not in str(e.value)
+    build(AILOParams, {**unread, key: getattr(AILOParams(), name)})
+    off = {k.replace("-", "_"): v for k, v in build(AILOParams, unread).__dict__.items() if k in
+           {u.replace("-", "_") for u in unread}}
+    with pytest.raises(AiloError, match=key):                   # a config made in code is checked the same way
+        AILOParams(**off, **{name: typed})
+
+
+def test_every_setting_of_one_mode_is_in_the_table_above():
+    from dataclasses import fields
+    declared = {f.name.replace("_", "-") for f in fields(AILOParams) if f.metadata.get("only")}
+    assert declared == {c[0] for c in MODE_SETTINGS}

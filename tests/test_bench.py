@@ -26,7 +26,8 @@ def test_benchmark_jobs_share_ppo_settings_and_take_scoped_overrides():
 
 def test_benchmark_overrides_take_the_types_of_the_fields_they_set():
     job = _jobs("--algos", "ailo", "--ppo", "epochs=10", "--ppo", "lr-anneal=yes", "--ppo", "target-kl=none",
-                "--param", "ailo.advisor-advantage=none", "--param", "ailo.is-clip=5")[0]
+                "--param", "ailo.advisor-update=pg", "--param", "ailo.advisor-advantage=none",
+                "--param", "ailo.is-clip=5")[0]
     assert job["ppo"]["epochs"] == 10 and isinstance(job["ppo"]["epochs"], int)
     assert job["ppo"]["lr_anneal"] is True and job["ppo"]["target_kl"] is None
     assert job["params"]["advisor-advantage"] == "none" and job["params"]["is-clip"] == 5.0
@@ -34,7 +35,7 @@ def test_benchmark_overrides_take_the_types_of_the_fields_they_set():
 
 @pytest.mark.parametrize("bad", [["--ppo", "lr"], ["--ppo", "vail.lr=1"], ["--param", "advisor-lr=1"],
                                  ["--ppo", "lr=fast"], ["--ppo", "no-such-key=1"], ["--param", "ailo.no-such=1"],
-                                 ["--param", "ailo.is-clip=maybe"]])
+                                 ["--param", "ailo.is-clip=maybe"], ["--param", "ailo.advisor-advantage=none"]])
 def test_benchmark_rejects_malformed_overrides(bad):
     with pytest.raises(SystemExit) as e:
         _jobs("--algos", "ailo", *bad)

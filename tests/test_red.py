@@ -35,6 +35,16 @@ def test_heldout_lambda_rule_puts_heldout_pairs_at_one_half():
     assert cal["train_error_mean"] < cal["heldout_error_median"]
 
 
+def test_a_noise_curve_target_is_refused_with_the_heldout_rule_which_does_not_read_it():
+    from ailo.config import build
+    from ailo.errors import AiloError
+    with pytest.raises(AiloError, match=r"^setting target-scores=0.8,0.4,0.1 is not read without "
+                                        r"calibration=noise-curve: drop it"):
+        build(REDConfig, {"calibration": "heldout", "target-scores": "0.8,0.4,0.1"})
+    assert build(REDConfig, {"target-scores": "0.8,0.4,0.1"}).target_scores == (0.8, 0.4, 0.1)
+    assert build(REDConfig, {"calibration": "heldout"}).target_levels == REDConfig().target_levels
+
+
 def _manifold_demos(n=50, dim=11, seed=0):
     """A gait-like manifold: states on a closed curve in ``dim`` dimensions, s' a small step along it."""
     rng = np.random.default_rng(seed)

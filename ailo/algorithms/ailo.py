@@ -48,6 +48,18 @@ ADVISOR_UPDATES = ("awr", "pg", "reset", "model")
 ADVISOR_REWARDS = ("red", "constant")
 F_FORMS = ("net", "split")
 
+# what each mode-specific setting needs to be read (``only`` of ailo.config.setting): set otherwise, it is refused
+_NET = (lambda p: p.f_form == "net", "f-form=net")
+_MODEL = (lambda p: p.advisor_update == "model", "advisor-update=model")
+_BC = (lambda p: p.advisor_bc > 0, "advisor-bc > 0")
+_AWR = (lambda p: p.advisor_update == "awr", "advisor-update=awr")
+_ROLLOUT = (lambda p: p.advisor_update in ("awr", "pg"), "advisor-update=awr or pg")
+_SCORED = (lambda p: p.advisor_update != "awr", "advisor-update=pg, model or reset")
+_CLIPPED = (lambda p: p.advisor_update in ("awr", "pg") and p.is_weights != "plain",
+            "advisor-update=awr or pg with is-weights=self-normalized or clipped")
+_MULTI_STEP = (lambda p: p.advisor_gamma > 0 and p.advisor_update in ("awr", "pg"),
+               "advisor-gamma > 0 with advisor-update=awr or pg")
+
 
 @dataclass
 class AILOParams(DiscParams):
@@ -68,11 +80,11 @@ class AILOParams(DiscParams):
                                            "expert states, (s_e, a ~ pi(.|s_e)), beside its rollout pairs (0: Eq. 1 "
                                            "alone). They make f_omega tell the advisor's actions from the learner's at "
                                            "the same states; the saddle point is unchanged (docs/algorithms/ailo.md).",
-                                      min=0.0, max=0.9, before=0.0)
+                                      min=0.0, max=0.9, before=0.0, only=_NET)
     f_action_gp: float = setting(1.0, "Weight of f_omega's R1 penalty on its action inputs, relative to its state "
                                       "inputs (1: gp-coef on every input; 0: no penalty on the action, so f_omega may "
                                       "be as steep in the action as the advisor's samples make it).", min=0.0,
-                                 before=1.0)
+                                 before=1.0, only=_NET)
     f_form: str = setting("net", "net | split: the learner's reward logit. net is Eq. 1's reward net f_omega; split is "
                                  "Eq. 1's optimal logit in closed form, log rho_e/rho_pi(s) + log pi~(a|s) - log "
                                  "pi(a|s), from the state classifier D' and the two policies' likelihoods of the "
@@ -91,36 +103,39 @@ class AILOParams(DiscParams):
                                          "paper's setting allows no resets).",
                                   choices=ADVISOR_UPDATES)
     model_hidden: tuple = setting((128, 128), "model only: hidden layers of the dynamics model (tanh).", min=1,
-                                  before=(128, 128))
-    model_lr: float = setting(1e-3, "model only: Adam learning rate of the dynamics model.", min=0.0, before=1e-3)
+                                  before=(128, 128), only=_MODEL)
+    model_lr: float = setting(1e-3, "model only: Adam learning rate of the dynamics model.", min=0.0, before=1e-3,
+                            only=_MODEL)
     model_epochs: int = setting(5, "model only: passes over each rollout's transitions per iteration.", min=1,
-                                before=5)
+                                before=5, only=_MODEL)
     advisor_bc: int = setting(0, "A diagnostic, not the paper's method: Adam steps per iteration that clone the "
                                  "advisor's mean action at the expert states, with the learner's own noise, into "
                                  "the learner (PPO's behavioural cloning, full batch, not annealed), so that the "
                                  "learner does take the advice there (0: off).", min=0, before=0)
     advisor_bc_lr: float = setting(3e-4, "advisor-bc only: the learning rate of the cloning steps.", min=0.0,
-                                   min_exclusive=True, before=3e-4)
+                                   min_exclusive=True, before=3e-4, only=_BC)
     advisor_temperature: float = setting(3.0, "beta of awr, in units of the weighted std of r_RED over the rollout "
                                               "(3 since results/hopper_advisor_temp; 1 before).",
-                                         min=0.0, min_exclusive=True)
+                                         min=0.0, min_exclusive=True, only=_AWR)
     advisor_gamma: float = setting(0.0, "awr and pg: discount of r_RED in the score of each learner action the advisor "
                                         "learns from. 0 is Eq. 4 (one step: the transition's r_RED); above 0 the "
                                         "score is the GAE advantage of r_RED along the learner's trajectory, with a "
                                         "critic of r_RED under the learner, so an action is advised for the expert-"
                                         "like transitions it leads to, not only its own (beyond the paper; "
                                         "docs/algorithms/ailo.md). model and reset score one step by "
-                                        "construction and do not read it.", min=0.0, max=0.999, before=0.0)
+                                        "construction and do not read it.", min=0.0, max=0.999, before=0.0,
+                                  only=_ROLLOUT)
     advisor_lambda: float = setting(0.95, "advisor-gamma > 0 only: GAE lambda of the advisor's advantage.", min=0.0,
-                                    max=1.0, before=0.95)
+                                    max=1.0, before=0.95, only=_MULTI_STEP)
     advisor_advantage: str = setting("centered", "pg, model and reset: what multiplies grad log pi~: centered (r_RED "
                                                  "minus its weighted mean, or its state's mean with model and reset), "
                                                  "standardized (also divided by its std) or none.",
-                                     choices=ADVANTAGES)
+                                     choices=ADVANTAGES, only=_SCORED)
     is_weights: str = setting("self-normalized", "Importance weights: self-normalized, clipped or plain.",
-                              choices=IS_MODES)
+                              choices=IS_MODES, only=_ROLLOUT)
     is_clip: float = setting(10.0, "Truncation of the weights: at median x is-clip when self-normalized, at is-clip "
-                                   "when clipped.", min=1.0)
+                                   "when clipped.", min=1.0,
+                          only=_CLIPPED)
 
 
 def importance_weights(log_w: torch.Tensor, mode: str, clip: float) -> tuple[torch.Tensor, float]:
@@ -195,8 +210,9 @@ class AILO(Adversarial):
 
     def build(self) -> None:
         p, ctx = self.p, self.ctx
-        # model and reset score one step from the expert states by construction: advisor-gamma is for awr and pg
-        self.multi_step = p.advisor_gamma > 0 and p.advisor_update in ("awr", "pg")
+        # model and reset score one step from the expert states by construction: advisor-gamma > 0 is refused
+        # there (its ``only``), so it means awr or pg scored along the learner's trajectory
+        self.multi_step = p.advisor_gamma > 0
         if p.advisor_update == "reset":
             task = ctx.task
             if task is None or task.obs_qpos_skip is None or ctx.make_env is None:

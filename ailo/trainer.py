@@ -274,11 +274,12 @@ class Trainer:
     def fingerprint(self) -> dict:
         """Everything that shapes the run's numbers, compared on resume: the task, l-MDP, algorithm,
         seed, PPO settings (but the env-process count), the algorithm's resolved settings and the
-        content of the demonstrations and of RED."""
+        versions of its computations (:meth:`Algorithm.computations`), and the content of the
+        demonstrations and of RED."""
         # the entropy target as applied (a number), so that "none" compares by what it meant
         ppo = to_dict(replace(self.cfg.ppo, env_workers=1, entropy_target=self.ppo.entropy_target))
         return {"task": self.spec.name, "mismatch": str(self.mismatch), "algo": self.cfg.algo, "seed": self.cfg.seed,
-                **_keyed("ppo.", ppo), **_keyed("", to_dict(self.params)),
+                **_keyed("ppo.", ppo), **_keyed("", to_dict(self.params)), **self.algo.computations(),
                 "demos": self.demos.digest() if self.demos is not None else None,
                 "red": self.red.digest() if self.red is not None else None}
 
@@ -317,6 +318,9 @@ class Trainer:
                 if what:
                     raise AiloError(f"checkpoint was written with {what}: pass the files it was trained on, or a "
                                     f"fresh --out folder")
+                if key in self.algo.computations():
+                    raise AiloError(f"checkpoint was written by a version that computed {key} otherwise, so it would "
+                                    f"not resume exactly: use a fresh --out folder")
                 if key not in saved and key not in before:
                     raise AiloError(f"checkpoint was written by a version without the setting {key}: use a fresh "
                                     f"--out folder")

@@ -514,8 +514,9 @@ def test_advisor_gamma_credits_an_action_with_the_discounted_r_red_that_follows_
     """advisor-gamma > 0: the advisor's score of a learner action is the GAE advantage of r_RED along
     the learner's trajectory. With the critic at zero, a single r_RED at step k reaches the earlier
     steps of its episode as (gamma * lambda)^(k - t), and stops at the episode's end; the critic is
-    then fit toward the returns; a run resumes exactly (critic and scale are checkpointed); the
-    model advisor, one-step by construction, builds no critic."""
+    then fit toward the returns; a run resumes exactly (critic and scale are checkpointed), and a
+    checkpoint from before the critic's scale was the RMS is refused; the model advisor, one-step by
+    construction, refuses advisor-gamma."""
     demos, red = hopper_demos_and_red
 
     def config():
@@ -566,6 +567,17 @@ def test_advisor_gamma_credits_an_action_with_the_discounted_r_red_that_follows_
     a.close()
     assert "advisor_value_loss" in a.rows[-1] and np.isfinite(a.rows[-1]["advisor_value_loss"])
     same_rows(a.rows, _resumed_after_one_step(config, demos, red, tmp_path))
+    b = Trainer(config(), demos, red)
+    b.step()
+    old = b.state_dict()
+    assert old["fingerprint"]["advisor-value-scale"] == "rms"
+    del old["fingerprint"]["advisor-value-scale"]                   # as a version before 3dd83c5 wrote it
+    with pytest.raises(AiloError, match="computed advisor-value-scale otherwise, so it would not resume exactly"):
+        b.load_state_dict(old)
+    b.close()
+    one_step = Trainer(_tiny_ailo(), demos, red)
+    assert "advisor-value-scale" not in one_step.fingerprint()     # gamma 0 computes as it always did
+    one_step.close()
     m = _tiny_ailo()
     m.algo_params = {"advisor-gamma": 0.9, "advisor-update": "model"}      # model scores one step: refused
     with pytest.raises(AiloError, match="advisor-gamma=0.9 is not read without"):

@@ -363,6 +363,10 @@ class AILO(Adversarial):
         advisor_mean = self.advisor.act_np(self.norm.normalize(s), None)[0]
         return s, self.advisor.applied_np(advisor_mean + noise).reshape(len(s), -1)
 
+    def computations(self) -> dict:
+        # the critic of advisor-gamma > 0 regressed r_RED over its running std before 3dd83c5, its RMS since
+        return {"advisor-value-scale": "rms"} if self.multi_step else {}
+
     def rollout_update(self, batch: Batch, r_red: torch.Tensor, log_ratio: torch.Tensor) -> dict:
         """``awr`` and ``pg``: the advisor's update estimated from the learner's rollout."""
         p = self.p

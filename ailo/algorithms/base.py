@@ -131,6 +131,12 @@ class Algorithm:
         return {}
 
     # -- state ----------------------------------------------------------------------------------
+    def computations(self) -> dict:
+        """``{name: version}`` of computations that changed between versions with no setting to choose
+        the old one. The trainer's fingerprint holds them, so a checkpoint written before a change (it
+        lacks the name, or has another version) is refused instead of resumed under the new one."""
+        return {}
+
     def state_dict(self) -> dict:
         out = {}
         for name in self.state:

@@ -57,8 +57,7 @@ _ROLLOUT = (lambda p: p.advisor_update in ("awr", "pg"), "advisor-update=awr or 
 _SCORED = (lambda p: p.advisor_update != "awr", "advisor-update=pg, model or reset")
 _CLIPPED = (lambda p: p.advisor_update in ("awr", "pg") and p.is_weights != "plain",
             "advisor-update=awr or pg with is-weights=self-normalized or clipped")
-_MULTI_STEP = (lambda p: p.advisor_gamma > 0 and p.advisor_update in ("awr", "pg"),
-               "advisor-gamma > 0 with advisor-update=awr or pg")
+_MULTI_STEP = (lambda p: p.advisor_gamma > 0, "advisor-gamma > 0")        # itself only with awr or pg
 
 
 @dataclass
@@ -102,17 +101,17 @@ class AILOParams(DiscParams):
                                          "simulator put into the expert states (a privileged diagnostic: the "
                                          "paper's setting allows no resets).",
                                   choices=ADVISOR_UPDATES)
-    model_hidden: tuple = setting((128, 128), "model only: hidden layers of the dynamics model (tanh).", min=1,
+    model_hidden: tuple = setting((128, 128), "Hidden layers of the dynamics model (tanh).", min=1,
                                   before=(128, 128), only=_MODEL)
-    model_lr: float = setting(1e-3, "model only: Adam learning rate of the dynamics model.", min=0.0, before=1e-3,
-                            only=_MODEL)
-    model_epochs: int = setting(5, "model only: passes over each rollout's transitions per iteration.", min=1,
+    model_lr: float = setting(1e-3, "Adam learning rate of the dynamics model.", min=0.0, before=1e-3,
+                              only=_MODEL)
+    model_epochs: int = setting(5, "Passes over each rollout's transitions per iteration.", min=1,
                                 before=5, only=_MODEL)
     advisor_bc: int = setting(0, "A diagnostic, not the paper's method: Adam steps per iteration that clone the "
                                  "advisor's mean action at the expert states, with the learner's own noise, into "
                                  "the learner (PPO's behavioural cloning, full batch, not annealed), so that the "
                                  "learner does take the advice there (0: off).", min=0, before=0)
-    advisor_bc_lr: float = setting(3e-4, "advisor-bc only: the learning rate of the cloning steps.", min=0.0,
+    advisor_bc_lr: float = setting(3e-4, "The learning rate of advisor-bc's cloning steps.", min=0.0,
                                    min_exclusive=True, before=3e-4, only=_BC)
     advisor_temperature: float = setting(3.0, "beta of awr, in units of the weighted std of r_RED over the rollout "
                                               "(3 since results/hopper_advisor_temp; 1 before).",
@@ -125,7 +124,7 @@ class AILOParams(DiscParams):
                                         "docs/algorithms/ailo.md). model and reset score one step by "
                                         "construction and do not read it.", min=0.0, max=0.999, before=0.0,
                                   only=_ROLLOUT)
-    advisor_lambda: float = setting(0.95, "advisor-gamma > 0 only: GAE lambda of the advisor's advantage.", min=0.0,
+    advisor_lambda: float = setting(0.95, "GAE lambda of the advisor's advantage.", min=0.0,
                                     max=1.0, before=0.95, only=_MULTI_STEP)
     advisor_advantage: str = setting("centered", "pg, model and reset: what multiplies grad log pi~: centered (r_RED "
                                                  "minus its weighted mean, or its state's mean with model and reset), "
@@ -134,8 +133,7 @@ class AILOParams(DiscParams):
     is_weights: str = setting("self-normalized", "Importance weights: self-normalized, clipped or plain.",
                               choices=IS_MODES, only=_ROLLOUT)
     is_clip: float = setting(10.0, "Truncation of the weights: at median x is-clip when self-normalized, at is-clip "
-                                   "when clipped.", min=1.0,
-                          only=_CLIPPED)
+                                   "when clipped.", min=1.0, only=_CLIPPED)
 
 
 def importance_weights(log_w: torch.Tensor, mode: str, clip: float) -> tuple[torch.Tensor, float]:

@@ -3,7 +3,8 @@
 One row per mismatch and algorithm: the final evaluation and the last-5 mean (normalized, mean ±
 sample std over seeds, seed count), the absolute final return, its forward-progress part, how many
 seeds only survive, and the paper's figure (its Tables 3-4: mean over 6 seeds, normalized by its
-own expert). Then, per mismatch, the best baseline and whether AILO's difference to it is larger
+own expert) where the mismatch is the paper's (heavy:2, drag:2, light:0.5; another factor is a row of
+its own, with no paper figure). Then, per mismatch, the best baseline and whether AILO's difference to it is larger
 than the spread over seeds (the larger of the two sample stds), the only case in which it is ranked
 (a cell with one seed has no spread and is not ranked).
 
@@ -62,18 +63,34 @@ def _cell(mean, std, digits=2) -> str:
     return f"{mean:,.{digits}f}" + (f" ± {std:,.{digits}f}" if std is not None else "")
 
 
+def _paper_kind(mismatch: str) -> str:
+    """``heavy``, ``drag`` or ``light`` where ``mismatch`` is that kind at the paper's factor (the
+    library's default); else the mismatch as written, which has no paper value beside it."""
+    from ailo.tasks import MISMATCH_DEFAULTS
+
+    kind, _, factor = mismatch.partition(":")
+    if "+" not in mismatch and kind in ("heavy", "drag", "light") and (
+            not factor or float(factor) == MISMATCH_DEFAULTS[kind]):
+        return kind
+    return mismatch
+
+
+def _order(mm: str) -> tuple:
+    kind = mm.partition(":")[0]
+    return (["heavy", "drag", "light"].index(kind) if kind in ("heavy", "drag", "light") else 9, mm)
+
+
 def main(path: str) -> None:
     from ailo.stages.report import read_report_csv
 
     rows = read_report_csv(path)
     by = {}
     for r in rows:
-        by[(r["task"], r["mismatch"].split(":")[0], r["algo"])] = r
+        by[(r["task"], _paper_kind(r["mismatch"]), r["algo"])] = r
     out = ["| mismatch | algo | seeds | final normalized | last 5 normalized | final return | forward part | "
            "only survives | paper |", "|---|---|---|---|---|---|---|---|---|"]
     verdicts = []
-    for task, mm in sorted({(t, m) for t, m, _ in by}, key=lambda x: (x[0], ["heavy", "drag", "light"].index(x[1])
-                                                                       if x[1] in ("heavy", "drag", "light") else 9)):
+    for task, mm in sorted({(t, m) for t, m, _ in by}, key=lambda x: (x[0], *_order(x[1]))):
         for algo in ORDER:
             r = by.get((task, mm, algo))
             if r is None:

@@ -371,3 +371,25 @@ def test_settings_lists_every_setting_of_ppo_and_of_an_algorithm_with_its_defaul
     assert "no settings of its own" in ailo("settings", "rl", cwd=tmp_path).stdout
     p = ailo("settings", "nope", cwd=tmp_path, ok=False)
     assert p.returncode == 2 and p.stderr.strip().startswith("error: unknown settings 'nope'") and "Traceback" not in p.stderr
+
+
+def test_paper_table_keeps_a_mismatch_at_another_factor_apart_and_without_the_papers_figure(tmp_path):
+    """heavy:3 is not the paper's heavy (its x2): a row of its own beside heavy:2, with no paper value."""
+    from ailo.stages.report import report
+
+    runs = []
+    for i, (mm, algo, v) in enumerate([("heavy:2", "ailo", 0.8), ("heavy:3", "ailo", 0.3), ("heavy:2", "gaifo", 0.5),
+                                       ("heavy:3", "gaifo", 0.6)]):
+        folder = _fake_run(tmp_path / f"r{i}", 0, [v], algo=algo)
+        m = json.loads((folder / "metrics.json").read_text())
+        (folder / "metrics.json").write_text(json.dumps({**m, "mismatch": mm}))
+        runs.append(folder)
+    report(runs, tmp_path / "rep")
+    script = Path(__file__).resolve().parents[1] / "bench" / "paper_table.py"
+    out = subprocess.run([sys.executable, str(script), str(tmp_path / "rep" / "table.csv")], capture_output=True,
+                         text=True, check=True).stdout
+    rows = {tuple(c.strip() for c in line.split("|")[1:3]): line.split("|")[-2].strip()
+            for line in out.splitlines() if line.startswith("| heavy")}
+    assert rows == {("heavy", "ailo"): "0.67", ("heavy", "gaifo"): "0.44", ("heavy:3", "ailo"): "-",
+                    ("heavy:3", "gaifo"): "-"}, out
+    assert "hopper heavy: AILO 0.80" in out and "hopper heavy:3: AILO 0.30" in out

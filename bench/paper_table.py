@@ -3,10 +3,10 @@
 One row per mismatch and algorithm: the final evaluation and the last-5 mean (normalized, mean ±
 sample std over seeds, seed count), the absolute final return, its forward-progress part, how many
 seeds only survive, and the paper's figure (its Tables 3-4: mean over 6 seeds, normalized by its
-own expert) where the mismatch is the paper's (heavy:2, drag:2, light:0.5; another factor is a row of
-its own, with no paper figure). Then, per mismatch, the best baseline and whether AILO's difference to it is larger
-than the spread over seeds (the larger of the two sample stds), the only case in which it is ranked
-(a cell with one seed has no spread and is not ranked).
+own expert) where the mismatch is the paper's (heavy:2, drag:2, light:0.5; another factor is a row
+of its own, with no paper figure). Then, per mismatch, the best baseline and whether AILO's
+difference to it is larger than the spread over seeds (the larger of the two sample stds), the only
+case in which it is ranked (a cell with one seed has no spread and is not ranked).
 
     python bench/paper_table.py results/hopper/table.csv > results/hopper/paper_table.md
 """

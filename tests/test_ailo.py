@@ -443,7 +443,7 @@ def test_advisor_bc_makes_the_learner_take_the_advice_and_resumes_exactly(tmp_pa
 
     def config(bc=60):
         c = tiny_config("ailo", mismatch="heavy", iterations=3, eval_every=3)
-        c.algo_params = {"advisor-lr": 0.0, "advisor-bc": bc, "advisor-bc-lr": 3e-3}
+        c.algo_params = {"advisor-lr": 0.0, "advisor-bc": bc, **({"advisor-bc-lr": 3e-3} if bc else {})}
         return c
 
     gaps, log_std = {}, {}

@@ -613,8 +613,8 @@ def test_a_setting_of_one_mode_is_refused_where_that_mode_is_off(key, value, rea
         build(AILOParams, {**unread, key: value})
     assert "\n" not in str(e.value)
     build(AILOParams, {**unread, key: getattr(AILOParams(), name)})
-    off = {k.replace("-", "_"): v for k, v in build(AILOParams, unread).__dict__.items() if k in
-           {u.replace("-", "_") for u in unread}}
+    built = build(AILOParams, unread)
+    off = {u.replace("-", "_"): getattr(built, u.replace("-", "_")) for u in unread}
     with pytest.raises(AiloError, match=key):                   # a config made in code is checked the same way
         AILOParams(**off, **{name: typed})
 

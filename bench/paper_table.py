@@ -45,6 +45,8 @@ PAPER = {
         "light": {"gaifo": 0.18, "vail": 0.15, "i2l": 0.45, "bco": 0.01, "ailo": 0.26, "rl": 0.32},
     },
 }
+#: The paper's mismatch kinds, in its tables' order (each at the library's default factor).
+PAPER_KINDS = ("heavy", "drag", "light")
 ORDER = ["ailo", "gaifo", "vail", "i2l", "bco", "rl"]
 BASELINES = ["gaifo", "vail", "i2l", "bco"]
 
@@ -64,20 +66,20 @@ def _cell(mean, std, digits=2) -> str:
 
 
 def _paper_kind(mismatch: str) -> str:
-    """``heavy``, ``drag`` or ``light`` where ``mismatch`` is that kind at the paper's factor (the
-    library's default); else the mismatch as written, which has no paper value beside it."""
-    from ailo.tasks import MISMATCH_DEFAULTS
+    """``heavy``, ``drag`` or ``light`` where ``mismatch`` is that kind alone at the paper's factor
+    (the library's default); else the mismatch as written, which has no paper value beside it."""
+    from ailo.tasks import MISMATCH_DEFAULTS, parse_mismatch
 
-    kind, _, factor = mismatch.partition(":")
-    if "+" not in mismatch and kind in ("heavy", "drag", "light") and (
-            not factor or float(factor) == MISMATCH_DEFAULTS[kind]):
-        return kind
+    terms = parse_mismatch(mismatch).terms
+    if len(terms) == 1 and terms[0][0] in PAPER_KINDS and terms[0][1] == MISMATCH_DEFAULTS[terms[0][0]]:
+        return terms[0][0]
     return mismatch
 
 
-def _order(mm: str) -> tuple:
-    kind = mm.partition(":")[0]
-    return (["heavy", "drag", "light"].index(kind) if kind in ("heavy", "drag", "light") else 9, mm)
+def _order(label: str) -> tuple:
+    """The paper's kinds in its order, each before its other factors; then anything else."""
+    kind = label.partition(":")[0]
+    return (PAPER_KINDS.index(kind) if kind in PAPER_KINDS else len(PAPER_KINDS), label)
 
 
 def main(path: str) -> None:

@@ -8,7 +8,8 @@ failure is an :class:`ailo.errors.AiloError` whose one line names the setting an
 :func:`check` runs the same checks on a config built in code (each config class calls it from
 ``__post_init__``), so a bad value fails where the config is made, not deep inside a run. A
 setting that one mode of a config reads and the others ignore declares it with ``only``: set away
-from its default where it is not read, it is refused, so that no value is silently unused.
+from its default where it is not read, it is refused, and so is naming it at all in what a user wrote
+(``build(..., given=True)``), so that no value is silently unused.
 """
 
 from __future__ import annotations
@@ -154,6 +155,12 @@ def check_field(f, value: Any) -> None:
         raise AiloError(f"setting {key!r} is empty: give at least one value, e.g. {key}={','.join(map(str, f.default))}")
 
 
+def _unread(f, value: Any, only: tuple) -> AiloError:
+    key = f.name.replace("_", "-")
+    shown = ",".join(map(str, value)) if isinstance(value, (tuple, list)) else value
+    return AiloError(f"setting {key}={shown} is not read without {only[1]}: drop it, or also set {only[1]}")
+
+
 def check(cfg: Any) -> None:
     """Check every field of a config instance against its declaration, then that no setting is set
     where it is not read (``only``)."""
@@ -164,13 +171,15 @@ def check(cfg: Any) -> None:
         only = f.metadata.get("only")
         value = getattr(cfg, f.name)
         if only is not None and value != f.default and not only[0](cfg):
-            key = f.name.replace("_", "-")
-            shown = ",".join(map(str, value)) if isinstance(value, tuple) else value
-            raise AiloError(f"setting {key}={shown} is not read without {only[1]}: drop it, or also set {only[1]}")
+            raise _unread(f, value, only)
 
 
-def build(cls: type, overrides: dict | None = None, what: str | None = None) -> Any:
-    """``cls`` filled from ``overrides`` (``{key: value}``, dashes or underscores), checked."""
+def build(cls: type, overrides: dict | None = None, what: str | None = None, given: bool = False) -> Any:
+    """``cls`` filled from ``overrides`` (``{key: value}``, dashes or underscores), checked.
+
+    ``given``: the overrides are what a user wrote (a command line, a grid, params.yaml), so a setting
+    named there where its mode does not read it is refused even at its default value: naming it says
+    the user expects it to act. A stored config, which names every field, is built without it."""
     known = {f.name: f for f in fields(cls)}
     kwargs = {}
     for key, value in (overrides or {}).items():
@@ -179,7 +188,13 @@ def build(cls: type, overrides: dict | None = None, what: str | None = None) -> 
             raise AiloError(f"unknown setting {key!r}{f' for {what}' if what else ''}: use one of "
                             f"{', '.join(keys_of(cls)) or '(none)'}")
         kwargs[name] = _coerce(cls, known[name], value)
-    return cls(**kwargs)
+    cfg = cls(**kwargs)
+    if given:
+        for name, value in kwargs.items():
+            only = known[name].metadata.get("only")
+            if only is not None and not only[0](cfg):
+                raise _unread(known[name], value, only)
+    return cfg
 
 
 def to_dict(cfg: Any) -> dict:

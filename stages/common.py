@@ -23,7 +23,7 @@ def ppo_config(overrides: dict | None = None, **explicit) -> PPOConfig:
     """A :class:`PPOConfig` from explicit options (None = default) plus ``key=value`` overrides."""
     merged = {k: v for k, v in explicit.items() if v is not None}
     merged.update(overrides or {})
-    return build_params(PPOConfig, merged, what="MaxEnt PPO (--ppo)")
+    return build_params(PPOConfig, merged, what="MaxEnt PPO (--ppo)", given=True)
 
 
 def _fmt(v) -> str:

@@ -18,7 +18,8 @@ def pretrain_red(demos: str | Path, out: str | Path, force: bool = False, transi
     """Fit RED on ``demos`` (an ailo file or a Minari dataset: :func:`ailo.demos.load_demos`) with
     :class:`ailo.red.REDConfig` ``settings`` and write it to ``out`` (new, empty, an earlier RED,
     or with ``force`` any folder: only RED's own files are replaced)."""
-    cfg = build(REDConfig, {k: v for k, v in settings.items() if v is not None}, what="pretrain-red")
+    cfg = build(REDConfig, {k: v for k, v in settings.items() if v is not None}, what="pretrain-red",
+                given=True)
     out = claim_folder(out, "red", force=force)
     d = load_demos(demos, transitions=transitions, expert_return=expert_return)
     red = fit_red(d, cfg)

@@ -79,7 +79,7 @@ def jobs_of(grid: dict, base: Path) -> list[dict]:
                                       algo_params=scoped_params(str(algo), grid.get("params") or {}))
                     from ailo.config import build
 
-                    build(cls.Params, cfg.algo_params, what=f"--algo {algo}")
+                    build(cls.Params, cfg.algo_params, what=f"--algo {algo}", given=True)
                     need = {k: files.get(k) for k in cls.requires}
                     missing = [k for k, v in need.items() if not v]
                     if missing:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ailo.algorithms import get_algorithm
+from ailo.algorithms import build_params, get_algorithm
 from ailo.demos import load_demos
 from ailo.errors import AiloError
 from ailo.red import load_red
@@ -39,6 +39,7 @@ def train(algo: str, task: str, mismatch: str, out: str | Path, demos: str | Pat
     cls = get_algorithm(algo)
     cfg = TrainConfig(task=task, mismatch=mismatch, algo=algo, ppo=ppo_config(ppo),
                       algo_params=scoped_params(algo, params), **{k: v for k, v in run.items() if v is not None})
+    build_params(cls.Params, cfg.algo_params, what=f"--algo {algo}", given=True)   # what the user named is read
     d = load_demos(demos, task=task, transitions=transitions, expert_return=expert_return) if demos is not None else None
     r = load_red(red) if (red is not None and "red" in cls.requires) else None
     if r is not None and d is not None:

@@ -612,7 +612,11 @@ def test_a_setting_of_one_mode_is_refused_where_that_mode_is_off(key, value, rea
     with pytest.raises(AiloError, match=rf"^setting {key}=\S+ is not read without .+: drop it, or also set ") as e:
         build(AILOParams, {**unread, key: value})
     assert "\n" not in str(e.value)
-    build(AILOParams, {**unread, key: getattr(AILOParams(), name)})
+    default = getattr(AILOParams(), name)
+    build(AILOParams, {**unread, key: default})                 # a stored config names every field
+    with pytest.raises(AiloError, match=rf"^setting {key}=\S+ is not read without "):
+        build(AILOParams, {**unread, key: default}, given=True)   # a user who names it expects it to act
+    assert getattr(build(AILOParams, {**read, key: default}, given=True), name) == default
     built = build(AILOParams, unread)
     off = {u.replace("-", "_"): getattr(built, u.replace("-", "_")) for u in unread}
     with pytest.raises(AiloError, match=key):                   # a config made in code is checked the same way

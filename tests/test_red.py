@@ -43,6 +43,9 @@ def test_a_noise_curve_target_is_refused_with_the_heldout_rule_which_does_not_re
         build(REDConfig, {"calibration": "heldout", "target-scores": "0.8,0.4,0.1"})
     assert build(REDConfig, {"target-scores": "0.8,0.4,0.1"}).target_scores == (0.8, 0.4, 0.1)
     assert build(REDConfig, {"calibration": "heldout"}).target_levels == REDConfig().target_levels
+    default = ",".join(map(str, REDConfig().target_scores))
+    with pytest.raises(AiloError, match=rf"^setting target-scores={default} is not read without "):
+        build(REDConfig, {"calibration": "heldout", "target-scores": default}, given=True)   # named at its default
 
 
 def _manifold_demos(n=50, dim=11, seed=0):

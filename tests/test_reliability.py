@@ -240,6 +240,7 @@ def test_kill_at_random_points_then_resume_is_exact_or_refused(files, tmp_path):
     (["--param", "reward-form=wgan"], "use one of gail, airl, logd"),
     (["--ppo", "lr=1", "--lr", "2"], "given twice"),
     (["--param", "model-lr=0.01"], "setting model-lr=0.01 is not read without advisor-update=model"),
+    (["--param", "model-lr=0.001"], "setting model-lr=0.001 is not read without advisor-update=model"),  # its default
 ])
 def test_bad_settings_are_refused_before_anything_is_written(files, tmp_path, extra, needle):
     refused(_train(files, tmp_path / "run", *extra, ok=False), needle)

@@ -153,6 +153,7 @@ class Algorithm:
                 setattr(self, name, state[name])
 
 
-def build_params(cls: type, overrides: dict | None, what: str = "this algorithm") -> Any:
-    """``cls`` (a config dataclass) filled from ``overrides`` and checked (:func:`ailo.config.build`)."""
-    return build(cls, overrides, what=what)
+def build_params(cls: type, overrides: dict | None, what: str = "this algorithm", given: bool = False) -> Any:
+    """``cls`` (a config dataclass) filled from ``overrides`` and checked (:func:`ailo.config.build`;
+    ``given``: the overrides are what a user wrote)."""
+    return build(cls, overrides, what=what, given=given)

@@ -35,10 +35,11 @@ PARAMS: dict = {}
 def _typed(cls: type, overrides: dict) -> dict:
     """``overrides`` (strings from the command line, or values) coerced to the types of ``cls``'s
     fields and checked, by the parser the stages use (:func:`ailo.config.build`); raises
-    :class:`ailo.errors.AiloError` on an unknown key, a malformed or an out-of-bounds value."""
+    :class:`ailo.errors.AiloError` on an unknown key, a malformed or an out-of-bounds value, or a
+    setting named where its mode does not read it."""
     from ailo.config import build
 
-    built = build(cls, overrides)
+    built = build(cls, overrides, given=True)
     return {key: getattr(built, key.replace("-", "_")) for key in overrides}
 
 

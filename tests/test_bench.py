@@ -35,7 +35,8 @@ def test_benchmark_overrides_take_the_types_of_the_fields_they_set():
 
 @pytest.mark.parametrize("bad", [["--ppo", "lr"], ["--ppo", "vail.lr=1"], ["--param", "advisor-lr=1"],
                                  ["--ppo", "lr=fast"], ["--ppo", "no-such-key=1"], ["--param", "ailo.no-such=1"],
-                                 ["--param", "ailo.is-clip=maybe"], ["--param", "ailo.advisor-advantage=none"]])
+                                 ["--param", "ailo.is-clip=maybe"], ["--param", "ailo.advisor-advantage=none"],
+                                 ["--param", "ailo.advisor-advantage=centered"]])    # named at its default, unread by awr
 def test_benchmark_rejects_malformed_overrides(bad):
     with pytest.raises(SystemExit) as e:
         _jobs("--algos", "ailo", *bad)

@@ -15,6 +15,8 @@ Over the evaluations after ``--late`` env steps (500k): the learner's r_RED and 
 evaluation again (``late r_RED``, ``late advisor``), what each variant holds once it moves.
 A run whose learner never reaches the level counts all its evaluations (its exit reads `never`).
 Rows are the report's rows (one per setting), each a mean over its seeds (``n``), per-seed exits listed.
+``--every-algo`` adds the other algorithms' rows (their exits and learner means; they log no advisor
+signals, so those cells read ``-``), to compare when each method leaves the plateau.
 
     python bench/advisor_lag.py results/hopper_ent6/ablation > results/hopper_ent6/ablation/advisor_lag.md
 """
@@ -66,6 +68,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--level", type=float, default=0.6, help="the normalized evaluation that marks the exit (0.6)")
     ap.add_argument("--margin", type=float, default=0.1, help="how far above the learner counts as ahead (0.1)")
     ap.add_argument("--late", type=int, default=500_000, help="env steps after which the late means start (500k)")
+    ap.add_argument("--every-algo", action="store_true", help="list every algorithm's runs, not only AILO's")
     args = ap.parse_args(argv)
     from ailo.errors import AiloError
     from ailo.stages.report import read_report_csv, report_curves
@@ -76,14 +79,14 @@ def main(argv: list[str] | None = None) -> None:
             ap.error(f"{folder / 'runs.csv'} does not exist: pass folders written by `ailo report`")
         try:
             for r, path in report_curves(folder):
-                if r.get("algo") != "ailo":
+                if r.get("algo") != "ailo" and not args.every_algo:
                     continue
                 groups[(folder.name, r["mismatch"], r["row"])].append(
                     (int(r["seed"]), run_lag(read_report_csv(path), args.level, args.margin, args.late)))
         except AiloError as e:
             ap.error(str(e))
     if not groups:
-        ap.error("no AILO run in these reports: pass reports that hold `ailo` rows")
+        ap.error("no AILO run in these reports: pass reports that hold `ailo` rows, or add --every-algo")
 
     print(f"Before the learner's evaluation first reaches {args.level:g} (normalized): means over those "
           f"evaluations, then over seeds. `ahead`: share of them with the advisor more than {args.margin:g} "

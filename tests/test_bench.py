@@ -476,6 +476,9 @@ def test_advisor_lag_finds_the_exit_and_averages_the_advisor_signals_before_it(t
     out = capsys.readouterr().out
     assert "| rep | heavy:2 | ailo | 1 | s1 0 |" in out and "gaifo" not in out.split("|---|")[-1]
     assert "| 0.250 | 0.350 | 0.500 | 0.500 | 0.750 | 0.020 | 0.030 | 0.300 | 0.700 |" in out
+    advisor_lag.main([str(folder), "--late", "250", "--every-algo"])
+    out = capsys.readouterr().out
+    assert "| rep | heavy:2 | gaifo | 1 | s1 0 | 0.250 | 0.350 |" in out and "| rep | heavy:2 | ailo | 1 |" in out
     with (folder / "runs.csv").open("w", newline="") as fh:          # no AILO run left
         w = csv.DictWriter(fh, list(runs[1]))
         w.writeheader()

@@ -11,6 +11,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from ailo.algorithms import build_params
 from ailo.checkpoint import write_json
 from ailo.config import to_dict
+from ailo.demos import library_versions
 from ailo.errors import AiloError
 from ailo.outputs import claim_folder, finished_run, remove_own, write_owner
 from ailo.nets import RunningNorm, make_policy
@@ -91,7 +92,7 @@ def run_training(cfg: TrainConfig, out: str | Path, demos=None, red=None, resume
         files = [*RUN_FILES, *trainer.algo.extra_policies()]
         write_owner(out, "run", files, algo=cfg.algo, seed=cfg.seed, task=cfg.task, mismatch=str(trainer.mismatch))
         write_json(out / "config.json", {"train": cfg.to_dict(), "algo_params": to_dict(trainer.params),
-                                         **(meta or {})})
+                                         "library_versions": library_versions(), **(meta or {})})
         label = f"{cfg.algo} {cfg.task}/{trainer.mismatch}"
         with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                       TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TimeRemainingColumn(),

@@ -28,7 +28,7 @@ import io
 import json
 import math
 import re
-from collections import defaultdict
+from collections import Counter, defaultdict
 from pathlib import Path
 
 import numpy as np
@@ -114,7 +114,16 @@ def _read_report(folder: Path) -> list[dict]:
                         metrics[f"final_{name}_{part}"] = float(r[f"{name}_{part}"])
         label = row_label(r)
         run = {"folder": r["folder"], "metrics": metrics, "rows": read_report_csv(curve),
-               "settings": label_settings(label), "label": label, "partial": True}
+               "settings": label_settings(label), "label": label, "partial": True, "versions": {}}
+        if r.get("versions"):
+            try:
+                kept = json.loads(r["versions"])
+            except json.JSONDecodeError:
+                kept = None
+            if not isinstance(kept, dict):
+                raise AiloError(f"{folder}/runs.csv has a corrupt versions cell for {r['row']} seed {r['seed']}: "
+                                f"pass the report as `ailo report` wrote it, or its run folders")
+            run["versions"] = {str(k): str(v) for k, v in kept.items()}
         if r.get("settings"):       # every setting the run was trained with (reports written since they are kept)
             try:
                 full = json.loads(r["settings"])
@@ -142,7 +151,38 @@ def _read_run(folder: Path) -> dict:
     missing = [k for k in ("task", "mismatch", "algo", "seed") if not isinstance(metrics, dict) or k not in metrics]
     if missing:
         raise AiloError(f"{folder}/metrics.json lacks {missing[0]!r}: pass folders written by `ailo train`")
-    return {"folder": str(folder), "metrics": metrics, "rows": rows, "settings": _settings(folder)}
+    return {"folder": str(folder), "metrics": metrics, "rows": rows, "settings": _settings(folder),
+            "versions": _versions(folder)}
+
+
+def _versions(folder: Path) -> dict:
+    """The library versions a run was trained with (``config.json``'s ``library_versions``; {} for a
+    run written before runs recorded them)."""
+    try:
+        conf = json.loads((folder / "config.json").read_text())
+    except (OSError, json.JSONDecodeError):
+        return {}
+    found = conf.get("library_versions") if isinstance(conf, dict) else None
+    return {str(k): str(v) for k, v in found.items()} if isinstance(found, dict) else {}
+
+
+def versions_line(data: list[dict]) -> str:
+    """One line for a report: the library versions its runs were trained with, and the runs that
+    differ (the same settings and seed give other numbers under another MuJoCo or PyTorch)."""
+    seen = [d.get("versions") or {} for d in data]
+    recorded = [v for v in seen if v]
+    if not recorded:
+        return "Library versions: not recorded by these runs."
+    keys = sorted({k for v in recorded for k in v})
+    varying = [k for k in keys if len({v.get(k, "?") for v in recorded}) > 1]
+    same = ", ".join(f"{k} {recorded[0][k]}" for k in keys if k not in varying and k in recorded[0])
+    unknown = f"; not recorded by {len(seen) - len(recorded)} of {len(seen)} runs" if len(recorded) < len(seen) else ""
+    if not varying:
+        return f"Library versions: {same} (every run that recorded them){unknown}."
+    counts = Counter(", ".join(f"{k} {v.get(k, '?')}" for k in varying) for v in recorded)
+    split = "; ".join(f"{combo} ({n} run{'s' if n > 1 else ''})" for combo, n in sorted(counts.items()))
+    return (f"**Runs differ in library versions**: {split}; the same elsewhere: {same or '-'}{unknown}. "
+            f"Runs under other versions do not repeat each other's numbers bit for bit.")
 
 
 def _settings(folder: Path) -> dict:
@@ -274,6 +314,8 @@ def _run_row(d: dict) -> dict:
            "folder": d["folder"]}
     if not d.get("partial"):      # a run from a report without the column has none to keep
         row["settings"] = json.dumps(d["settings"], sort_keys=True)
+    if d.get("versions"):
+        row["versions"] = json.dumps(d["versions"], sort_keys=True)
     for name in _extra_names(m):
         row[f"{name}_normalized"] = m.get(f"final_{name}_normalized")
         row[f"{name}_return"] = m.get(f"final_{name}_return")
@@ -330,7 +372,7 @@ def report(runs: list[str | Path], out: str | Path, title: str = "ailo report", 
           "`only survives` = seeds that last at least half the time limit with a forward part under a tenth of their"
           " return. Cells: mean ± sample std",
           "(ddof 1) over the seeds. Runs that differ in more than the seed are separate rows, labelled with the",
-          "settings that differ.", "",
+          "settings that differ.", "", versions_line(data), "",
           "| task | mismatch | algo | seeds | env steps | expert return | final normalized | final return | "
           f"last {LAST_K} normalized | forward (final) | only survives | extra policies (final normalized) |",
           "|---|---|---|---|---|---|---|---|---|---|---|---|"]

@@ -51,6 +51,11 @@ def test_pipeline_end_to_end(pipeline):
                           "--final-eval-episodes", "2", *tiny, cwd=d).stdout)
     assert out["algo"] == "ailo" and "final_advisor_normalized" in out and "final_eval_normalized" in out
     assert (d / "ailo" / "advisor" / "policy.json").exists()
+    import mujoco
+    import torch
+
+    versions = json.loads((d / "ailo" / "config.json").read_text())["library_versions"]
+    assert versions["mujoco"] == mujoco.__version__ and versions["torch"] == torch.__version__
 
 
 @pytest.mark.parametrize("args, message", [
@@ -191,6 +196,42 @@ def test_report_never_averages_runs_whose_settings_differ_by_more_than_the_seed(
     assert rows["gaifo (ppo.lr=0.0001)"]["seeds"] == 2 and rows["gaifo (ppo.lr=0.0003)"]["seeds"] == 1
     (row,) = report([a, b], tmp_path / "rep2")["rows"]    # one variant: no label
     assert row["algo"] == "gaifo" and row["seeds"] == 2
+
+
+def test_a_report_names_its_runs_library_versions_and_flags_runs_under_other_ones(tmp_path):
+    from ailo.errors import AiloError
+    from ailo.stages.report import report
+
+    def run(name, seed, mujoco):
+        folder = _fake_run(tmp_path / name, seed, [0.5], lr=3e-4)
+        conf = json.loads((folder / "config.json").read_text())
+        if mujoco:
+            conf["library_versions"] = {"mujoco": mujoco, "torch": "2.13.0"}
+        (folder / "config.json").write_text(json.dumps(conf))
+        return folder
+
+    a, b = run("a", 0, "4.0.1"), run("b", 1, "4.0.1")
+    report([a, b], tmp_path / "same")
+    assert "Library versions: mujoco 4.0.1, torch 2.13.0 (every run that recorded them)." in \
+        (tmp_path / "same" / "report.md").read_text()
+    c, old = run("c", 2, "4.2.0"), run("old", 3, None)
+    report([a, b, c, old], tmp_path / "mixed")
+    md = (tmp_path / "mixed" / "report.md").read_text()
+    assert ("**Runs differ in library versions**: mujoco 4.0.1 (2 runs); mujoco 4.2.0 (1 run); the same "
+            "elsewhere: torch 2.13.0; not recorded by 1 of 4 runs.") in md
+    report([tmp_path / "mixed"], tmp_path / "reread")          # a report read back keeps each run's versions
+    assert (tmp_path / "reread" / "report.md").read_text() == md
+    report([old], tmp_path / "none")
+    assert "Library versions: not recorded by these runs." in (tmp_path / "none" / "report.md").read_text()
+    rows = list(csv.DictReader((tmp_path / "mixed" / "runs.csv").open()))
+    rows[0]["versions"] = "[not, json"
+    with (tmp_path / "mixed" / "runs.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    with pytest.raises(AiloError, match="corrupt versions"):
+        report([tmp_path / "mixed"], tmp_path / "bad")
+    assert not (tmp_path / "bad").exists()
 
 
 def test_a_run_written_before_a_setting_existed_is_averaged_with_runs_at_its_before_value(tmp_path):

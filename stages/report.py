@@ -168,7 +168,7 @@ def _versions(folder: Path) -> dict:
 
 def versions_line(data: list[dict]) -> str:
     """One line for a report: the library versions its runs were trained with, and the runs that
-    differ (the same settings and seed give other numbers under another MuJoCo or PyTorch)."""
+    differ (the same settings and seed need not give the same numbers under another MuJoCo or PyTorch)."""
     seen = [d.get("versions") or {} for d in data]
     recorded = [v for v in seen if v]
     if not recorded:
@@ -182,7 +182,7 @@ def versions_line(data: list[dict]) -> str:
     counts = Counter(", ".join(f"{k} {v.get(k, '?')}" for k in varying) for v in recorded)
     split = "; ".join(f"{combo} ({n} run{'s' if n > 1 else ''})" for combo, n in sorted(counts.items()))
     return (f"**Runs differ in library versions**: {split}; the same elsewhere: {same or '-'}{unknown}. "
-            f"Runs under other versions do not repeat each other's numbers bit for bit.")
+            f"A seeded run under other versions need not repeat its numbers bit for bit.")
 
 
 def _settings(folder: Path) -> dict:

@@ -116,25 +116,27 @@ def _read_report(folder: Path) -> list[dict]:
         run = {"folder": r["folder"], "metrics": metrics, "rows": read_report_csv(curve),
                "settings": label_settings(label), "label": label, "partial": True, "versions": {}}
         if r.get("versions"):
-            try:
-                kept = json.loads(r["versions"])
-            except json.JSONDecodeError:
-                kept = None
-            if not isinstance(kept, dict):
-                raise AiloError(f"{folder}/runs.csv has a corrupt versions cell for {r['row']} seed {r['seed']}: "
-                                f"pass the report as `ailo report` wrote it, or its run folders")
+            kept = _json_cell(folder, r, "versions", lambda v: isinstance(v, dict))
             run["versions"] = {str(k): str(v) for k, v in kept.items()}
         if r.get("settings"):       # every setting the run was trained with (reports written since they are kept)
-            try:
-                full = json.loads(r["settings"])
-            except json.JSONDecodeError:
-                full = None
-            if not isinstance(full, dict) or not all(isinstance(v, str) for v in full.values()):
-                raise AiloError(f"{folder}/runs.csv has a corrupt settings cell for {r['row']} seed {r['seed']}: "
-                                f"pass the report as `ailo report` wrote it, or its run folders")
+            full = _json_cell(folder, r, "settings",
+                              lambda v: isinstance(v, dict) and all(isinstance(x, str) for x in v.values()))
             run.update(settings=full, partial=False)
         runs.append(run)
     return runs
+
+
+def _json_cell(folder: Path, r: dict, column: str, valid) -> dict:
+    """The JSON object in ``runs.csv``'s ``column`` of row ``r``; a cell that does not parse or fails
+    ``valid`` is refused in one line."""
+    try:
+        value = json.loads(r[column])
+    except json.JSONDecodeError:
+        value = None
+    if not valid(value):
+        raise AiloError(f"{folder}/runs.csv has a corrupt {column} cell for {r['row']} seed {r['seed']}: "
+                        f"pass the report as `ailo report` wrote it, or its run folders")
+    return value
 
 
 def _read_run(folder: Path) -> dict:
@@ -151,18 +153,24 @@ def _read_run(folder: Path) -> dict:
     missing = [k for k in ("task", "mismatch", "algo", "seed") if not isinstance(metrics, dict) or k not in metrics]
     if missing:
         raise AiloError(f"{folder}/metrics.json lacks {missing[0]!r}: pass folders written by `ailo train`")
-    return {"folder": str(folder), "metrics": metrics, "rows": rows, "settings": _settings(folder),
-            "versions": _versions(folder)}
+    conf = _config(folder)
+    return {"folder": str(folder), "metrics": metrics, "rows": rows, "settings": _settings(conf),
+            "versions": _versions(conf)}
 
 
-def _versions(folder: Path) -> dict:
-    """The library versions a run was trained with (``config.json``'s ``library_versions``; {} for a
-    run written before runs recorded them)."""
+def _config(folder: Path) -> dict | None:
+    """A run's ``config.json``, parsed (None if there is none or it is not a JSON object)."""
     try:
         conf = json.loads((folder / "config.json").read_text())
     except (OSError, json.JSONDecodeError):
-        return {}
-    found = conf.get("library_versions") if isinstance(conf, dict) else None
+        return None
+    return conf if isinstance(conf, dict) else None
+
+
+def _versions(conf: dict | None) -> dict:
+    """The library versions a run was trained with (its config's ``library_versions``; {} for a run
+    written before runs recorded them)."""
+    found = (conf or {}).get("library_versions")
     return {str(k): str(v) for k, v in found.items()} if isinstance(found, dict) else {}
 
 
@@ -185,12 +193,11 @@ def versions_line(data: list[dict]) -> str:
             f"A seeded run under other versions need not repeat its numbers bit for bit.")
 
 
-def _settings(folder: Path) -> dict:
+def _settings(conf: dict | None) -> dict:
     """What a run was trained with, apart from its task, mismatch, algorithm and seed: its PPO
-    settings, step budget and algorithm settings (from ``config.json``; {} if there is none)."""
-    try:
-        conf = json.loads((folder / "config.json").read_text())
-    except (OSError, json.JSONDecodeError):
+    settings, step budget and algorithm settings (from its ``config.json``, :func:`_config`; {} if
+    there is none)."""
+    if conf is None:
         return {}
     train = conf.get("train", {})
     flat = {"steps": train.get("steps")}

@@ -14,4 +14,5 @@ if ! python -c "import torch" 2>/dev/null; then
   # the CPU wheel; a bare `torch` requirement would pull a multi-GB CUDA build
   python -m pip install -q torch==2.13.0 || python -m pip install -q torch --index-url https://download.pytorch.org/whl/cpu
 fi
-python -m pip install -q -e ".[test,pipeline]" "$@"
+# constraints.txt: the MuJoCo and Gymnasium releases the committed results were made with
+python -m pip install -q -c constraints.txt -e ".[test,pipeline]" "$@"

@@ -40,3 +40,23 @@ def test_the_wheel_holds_only_ailo_and_installs_into_a_fresh_venv(tmp_path):
     assert out.returncode == 0, out.stderr[-2000:]
     first, second = out.stdout.strip().splitlines()
     assert first.startswith(str(purelib)) and second == "None None"
+
+
+def test_setup_pins_releases_the_library_accepts():
+    """scripts/setup.sh installs under constraints.txt; each pin names a dependency of pyproject.toml,
+    is exact, and lies inside that dependency's range (a pin outside it would make setup fail)."""
+    import tomllib
+
+    from packaging.requirements import Requirement
+
+    assert "-c constraints.txt" in (ROOT / "scripts" / "setup.sh").read_text()
+    deps = {Requirement(d).name: Requirement(d) for d in
+            tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]}
+    pins = [Requirement(line) for line in (ROOT / "constraints.txt").read_text().splitlines()
+            if line.strip() and not line.startswith("#")]
+    assert {p.name for p in pins} >= {"mujoco", "gymnasium"}
+    for pin in pins:
+        assert pin.name in deps, f"{pin.name} is pinned but not a dependency"
+        (spec,) = pin.specifier
+        assert spec.operator == "==", pin
+        assert deps[pin.name].specifier.contains(spec.version), (pin, deps[pin.name])

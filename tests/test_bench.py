@@ -487,3 +487,42 @@ def test_advisor_lag_finds_the_exit_and_averages_the_advisor_signals_before_it(t
         with pytest.raises(SystemExit) as e:
             advisor_lag.main(bad)
         assert e.value.code == 2 and says in capsys.readouterr().err
+
+
+def test_grid_probe_reads_success_coverage_and_right_moves_of_saved_grid_policies(tmp_path):
+    """bench/grid_probe.py: a policy that only moves E never reaches the goal nor an expert cell; one that
+    moves E or N walks a staircase to the goal and puts all its mass on the two right moves; a uniform
+    policy puts 2/8 there; a run of another task is refused."""
+    import json
+
+    import grid_probe
+    import torch
+
+    from ailo.nets import CategoricalPolicy
+    from ailo.policy_io import save_policy
+
+    def run(name, bias, task="grid"):
+        folder = tmp_path / "arm" / name
+        pol = CategoricalPolicy(10, 8)
+        with torch.no_grad():
+            last = [m for m in pol.body if isinstance(m, torch.nn.Linear)][-1]
+            last.weight.zero_()
+            last.bias.copy_(torch.tensor(bias, dtype=torch.float32))
+        pol.sync_numpy()
+        save_policy(folder / "policy", pol, None, {})
+        (folder / "config.json").write_text(json.dumps({"train": {"task": task, "mismatch": "nodiag",
+                                                                   "algo": "rl", "seed": 0}}))
+        (folder / "metrics.json").write_text("{}")
+        return folder
+
+    east = grid_probe.probe_run(run("east", [20.0] + [0.0] * 7), episodes=20, seed=0)
+    assert east["success"] == 0.0 and east["greedy"] == 0.0 and east["coverage"] == 0.0
+    assert east["length"] == 20 and east["learner_right"] > 0.99
+    stairs = grid_probe.probe_run(run("stairs", [20.0, 20.0] + [0.0] * 6), episodes=50, seed=0)
+    assert stairs["success"] > 0.9 and stairs["length"] < 20 and stairs["coverage"] > 0.2
+    assert stairs["learner_right"] > 0.99
+    uniform = grid_probe.probe_run(run("uniform", [0.0] * 8), episodes=5, seed=0)
+    assert abs(uniform["learner_right"] - 0.25) < 1e-6
+    assert "| arm | rl | 0, 0, 0 |" in grid_probe.table([east, stairs, uniform])
+    with pytest.raises(SystemExit, match="not grid"):
+        grid_probe.probe_run(run("hop", [0.0] * 8, task="hopper"), episodes=1, seed=0)

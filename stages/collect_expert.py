@@ -3,7 +3,8 @@
 The expert acts with its mean action for ``rollouts`` full episodes on evaluation seeds. Its mean
 and std return over those episodes become the normalizer stored in the file. ``transitions``
 pairs ``(s, s')`` are drawn uniformly without replacement from all steps of all rollouts (paper
-A.2: 50 transitions, 1000 for Humanoid); a pair never spans two episodes.
+A.2: 50 transitions, 1000 for Humanoid); a pair never spans two episodes. Where the rollouts repeat
+a pair (a deterministic expert in a deterministic world: the grid), the draw is over the distinct pairs.
 """
 
 from __future__ import annotations
@@ -84,16 +85,24 @@ def collect_expert(expert: str | Path, out: str | Path, transitions: int | None 
                 "expert_return_mean": float(np.mean(returns)), "expert_return_std": float(np.std(returns))}
     obs = np.concatenate([e[0] for e in episodes])
     nxt = np.concatenate([e[1] for e in episodes])
+    pool = len(obs)
+    # a deterministic expert in a deterministic world (the grid) repeats its episodes: draw from the
+    # distinct pairs, so a file never holds the same transition twice (a pool without repeats, every
+    # MuJoCo one, is drawn from as it is)
+    _, first = np.unique(np.concatenate([obs, nxt], axis=1), axis=0, return_index=True)
+    if len(first) < pool:
+        keep = np.sort(first)
+        obs, nxt = obs[keep], nxt[keep]
     if n > len(obs):
-        raise AiloError(f"asked for {n} transitions but {rollouts} rollouts gave only {len(obs)}: "
+        raise AiloError(f"asked for {n} transitions but {rollouts} rollouts gave only {len(obs)} distinct ones: "
                         f"pass more --rollouts or fewer --transitions")
     idx = np.sort(np.random.default_rng(seed).choice(len(obs), n, replace=False))
     write_demos(out, obs[idx], nxt[idx], task=task, mismatch=mismatch, expert_return_mean=float(np.mean(returns)),
                 expert_return_std=float(np.std(returns)), n_rollouts=rollouts, seed=seed,
-                extra={"expert_path": str(expert), "pool_transitions": int(len(obs)),
+                extra={"expert_path": str(expert), "pool_transitions": int(pool),
                        **({"expert_forward_mean": float(np.mean(result.forward))} if result.forward is not None
                           else {})})
     return {"out": str(out), "task": task, "mismatch": mismatch, "transitions": n, "rollouts": rollouts,
-            "pool_transitions": int(len(obs)), "expert_return_mean": float(np.mean(returns)),
-            "expert_return_std": float(np.std(returns)),
+            "pool_transitions": int(pool), "distinct_transitions": int(len(obs)),
+            "expert_return_mean": float(np.mean(returns)), "expert_return_std": float(np.std(returns)),
             **({"expert_forward_mean": float(np.mean(result.forward))} if result.forward is not None else {})}

@@ -98,3 +98,18 @@ def test_checkpoints_are_safe_and_validated(tmp_path):
     (tmp_path / "x.safetensors").write_bytes(b"\x00" * 20)
     with pytest.raises(AiloError, match="corrupt"):
         load_state(tmp_path, "x", kind="checkpoint")
+
+
+def test_the_scripted_grid_expert_gives_its_distinct_transitions_and_red_accepts_them(tmp_path):
+    """The grid's expert repeats the same 5-step episode in every rollout: collect-expert's defaults draw
+    from the distinct pairs (a draw from the 50 repeated steps held duplicates, which RED refuses)."""
+    from ailo.red import REDConfig, pretrain_red
+    from stages.collect_expert import collect_expert
+
+    out = collect_expert("scripted:grid", tmp_path / "grid.h5")
+    assert out["pool_transitions"] == 50 and out["distinct_transitions"] == out["transitions"] == 5
+    d = read_demos(tmp_path / "grid.h5")
+    assert len(np.unique(np.concatenate([d.observations, d.next_observations], 1), axis=0)) == 5
+    pretrain_red(d, REDConfig(epochs=5, folds=5, ensemble=1))          # refused before: 3 distinct
+    with pytest.raises(AiloError, match="distinct"):
+        collect_expert("scripted:grid", tmp_path / "more.h5", transitions=6)

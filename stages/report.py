@@ -398,8 +398,10 @@ def report(runs: list[str | Path], out: str | Path, title: str = "ailo report", 
         surv = f"{sum(standing)} of {len(standing)}" if standing else "-"
         extras = "; ".join(f"{e} {_fmt([x.get(e + '_normalized') for x in rr])}" for e in r["extras"])
         exp = f"{r['expert_return']:,.0f}" if r["expert_return"] else "-"
+        # returns to the unit on the locomotion tasks; to 2 decimals where the expert's is small (the grid's is 1)
+        digits = 2 if r["expert_return"] and abs(r["expert_return"]) < 100 else 0
         md.append(f"| {r['task']} | {r['mismatch']} | {r['algo']} | {r['seeds']} | {r['env_steps']:,} | {exp} | "
-                  f"{_fmt(col['final_normalized'])} | {_fmt(col['final_return'], 0)} | "
+                  f"{_fmt(col['final_normalized'])} | {_fmt(col['final_return'], digits)} | "
                   f"{_fmt(col[f'last{LAST_K}_normalized'])} | {_fmt(col['final_forward'], 0)} | {surv} | {extras} |")
         cells = []
         for k in ("final_normalized", "final_return", f"last{LAST_K}_normalized", "final_forward"):

@@ -171,6 +171,22 @@ def test_report_averages_seeds_and_the_last_evaluations_with_sample_std(tmp_path
     assert len(curve) == 7 and curve[-1]["eval_normalized"] == "1.0"
 
 
+def test_report_gives_small_returns_their_decimals(tmp_path):
+    """A task whose expert returns 1 (the grid's success) keeps two decimals in the return column."""
+    from ailo.stages.report import report
+
+    runs = []
+    for seed, success in ((0, 0.0), (1, 1.0)):
+        f = _fake_run(tmp_path / f"g{seed}", seed, [success])
+        m = json.loads((f / "metrics.json").read_text())
+        m.update(task="grid", mismatch="nodiag", expert_return_mean=1.0, final_eval_return=success)
+        (f / "metrics.json").write_text(json.dumps(m))
+        runs.append(f)
+    report(runs, tmp_path / "rep")
+    row = [ln for ln in (tmp_path / "rep" / "report.md").read_text().splitlines() if ln.startswith("| grid")]
+    assert row and "| 0.50 ± 0.71 | 0.50 ± 0.71 |" in row[0]
+
+
 def test_report_refuses_two_runs_of_one_setting_and_seed_and_corrupt_metrics(tmp_path):
     from ailo.errors import AiloError
     from ailo.stages.report import report

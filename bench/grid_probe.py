@@ -70,8 +70,11 @@ def probe_run(run: Path, episodes: int, seed: int) -> dict:
     from ailo.gridworld import GridWorld
     from ailo.policy_io import load_policy
 
-    cfg = json.loads((run / "config.json").read_text())
-    train = cfg["train"]
+    try:
+        train = json.loads((run / "config.json").read_text())["train"]
+    except (OSError, ValueError, KeyError) as e:
+        raise SystemExit(f"error: {run}/config.json is missing or not a run's settings ({e}): pass run folders "
+                         f"written by `ailo train` or bench/benchmark.py")
     if train.get("task") != "grid":
         raise SystemExit(f"error: {run} is a run of task {train.get('task')!r}, not grid: pass grid-world runs")
     env = GridWorld(allow_diagonal=train.get("mismatch") != "nodiag")

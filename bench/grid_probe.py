@@ -89,12 +89,13 @@ def probe_run(run: Path, episodes: int, seed: int) -> dict:
 
 
 def _cell(values: list[float]) -> str:
-    v = np.asarray([x for x in values if np.isfinite(x)], dtype=float)
-    if len(v) == 0:
+    """Mean ± sample std by the report's :func:`ailo.stages.report.stats` (NaN: not measured)."""
+    from ailo.stages.report import stats
+
+    mean, std, _ = stats([x if np.isfinite(x) else None for x in values])
+    if mean is None:
         return ""
-    if len(v) == 1:
-        return f"{v[0]:.2f}"
-    return f"{v.mean():.2f} ± {v.std(ddof=1):.2f}"
+    return f"{mean:.2f}" + (f" ± {std:.2f}" if std is not None else "")
 
 
 def table(rows: list[dict]) -> str:

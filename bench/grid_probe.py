@@ -73,10 +73,10 @@ def probe_run(run: Path, episodes: int, seed: int) -> dict:
     try:
         train = json.loads((run / "config.json").read_text())["train"]
     except (OSError, ValueError, KeyError) as e:
-        raise SystemExit(f"error: {run}/config.json is missing or not a run's settings ({e}): pass run folders "
-                         f"written by `ailo train` or bench/benchmark.py")
+        raise ValueError(f"{run}/config.json is missing or not a run's settings ({e}): pass run folders "
+                         f"written by `ailo train` or bench/benchmark.py") from None
     if train.get("task") != "grid":
-        raise SystemExit(f"error: {run} is a run of task {train.get('task')!r}, not grid: pass grid-world runs")
+        raise ValueError(f"{run} is a run of task {train.get('task')!r}, not grid: pass grid-world runs")
     env = GridWorld(allow_diagonal=train.get("mismatch") != "nodiag")
     learner = load_policy(run / "policy")
     row = {"run": str(run), "arm": run.parent.name, "algo": train["algo"], "seed": train["seed"],
@@ -120,19 +120,24 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--seed", type=int, default=12345, help="seed of the sampled actions")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
-    rows = [probe_run(r, args.episodes, args.seed) for r in args.runs if (r / "metrics.json").exists()]
+    try:
+        rows = [probe_run(r, args.episodes, args.seed) for r in args.runs if (r / "metrics.json").exists()]
+    except ValueError as e:
+        ap.error(str(e))
     if not rows:
-        raise SystemExit("error: none of the folders is a finished run (no metrics.json): pass run folders")
+        ap.error("none of the folders is a finished run (no metrics.json): pass run folders")
     md = (f"`python bench/grid_probe.py {' '.join(str(r) for r in args.runs)}` "
           f"({args.episodes} episodes per run, action seed {args.seed})\n\n" + table(rows) + "\n")
     print(md)
     if args.out is not None:
-        args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / "grid_probe.md").write_text(md)
-        with open(args.out / "grid_probe.csv", "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
+        from ailo.checkpoint import atomic_files
+
+        with atomic_files(args.out) as tmp:        # both files land together, or neither
+            (tmp / "grid_probe.md").write_text(md)
+            with open(tmp / "grid_probe.csv", "w", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=list(rows[0]))
+                w.writeheader()
+                w.writerows(rows)
 
 
 if __name__ == "__main__":

@@ -524,5 +524,8 @@ def test_grid_probe_reads_success_coverage_and_right_moves_of_saved_grid_policie
     uniform = grid_probe.probe_run(run("uniform", [0.0] * 8), episodes=5, seed=0)
     assert abs(uniform["learner_right"] - 0.25) < 1e-6
     assert "| arm | rl | 0, 0, 0 |" in grid_probe.table([east, stairs, uniform])
-    with pytest.raises(SystemExit, match="not grid"):
+    with pytest.raises(ValueError, match="not grid"):
         grid_probe.probe_run(run("hop", [0.0] * 8, task="hopper"), episodes=1, seed=0)
+    with pytest.raises(SystemExit) as e:                         # the command line: one line, exit 2
+        grid_probe.main([str(tmp_path / "arm" / "hop"), "--out", str(tmp_path / "probe")])
+    assert e.value.code == 2 and not (tmp_path / "probe").exists()

@@ -10,6 +10,9 @@ l-MDP has no diagonal moves, so it can reach the goal only along a staircase. Fo
   shortest path);
 - ``coverage``: the fraction of the expert's cells after the start, ``(1,1)`` to ``(n-1,n-1)``, that an
   episode visits, averaged over the episodes (a staircase along the diagonal visits all of them);
+- ``still``: the share of all the episodes' steps on which the agent's cell does not change (a diagonal
+  move without diagonal moves, or a move into the grid's edge): a learner paid for the cell it is on,
+  not for moving, can stand still on a paid cell;
 - ``learner right moves`` and, for AILO runs, ``advisor right moves``: the probability the policy puts,
   at the expert cells ``(i, i)``, ``i < n-1``, on the moves E and N, the two that land one step from the
   next expert cell (the optimum of the advisor's objective, Eq. 4); 2/8 for a uniform policy.
@@ -41,19 +44,22 @@ def rollouts(loaded, env, episodes: int, rng: np.random.Generator | None) -> dic
     over ``episodes`` episodes (``rng`` None: the most likely action, one episode suffices)."""
     n = env.size
     expert_cells = {(i, i) for i in range(1, n)}
-    succ, lengths, cover = [], [], []
+    succ, lengths, cover, still = [], [], [], 0
     for _ in range(episodes):
         obs, _ = env.reset()
         seen, done, t = set(), False, 0
         while not done and t < env.max_episode_steps:
             act, _ = loaded.policy.act_np(loaded.normalize(obs[None]), rng)
+            before = env.pos.copy()
             obs, _, done, _, _ = env.step(int(act[0]))
+            still += int((env.pos == before).all())
             seen.add((int(env.pos[0]), int(env.pos[1])))
             t += 1
         succ.append(float(done))
         lengths.append(t)
         cover.append(len(seen & expert_cells) / len(expert_cells))
-    return {"success": float(np.mean(succ)), "length": float(np.mean(lengths)), "coverage": float(np.mean(cover))}
+    return {"success": float(np.mean(succ)), "length": float(np.mean(lengths)), "coverage": float(np.mean(cover)),
+            "still": still / sum(lengths)}
 
 
 def right_moves(loaded, env) -> float:
@@ -102,13 +108,15 @@ def table(rows: list[dict]) -> str:
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
         groups.setdefault((r["arm"], r["algo"]), []).append(r)
-    lines = ["| arm | algo | seeds | success | greedy | length | coverage | learner right moves | advisor right moves |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| arm | algo | seeds | success | greedy | length | coverage | still | learner right moves "
+             "| advisor right moves |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for (arm, algo), rs in groups.items():
         rs = sorted(rs, key=lambda r: r["seed"])
         lines.append(f"| {arm} | {algo} | {', '.join(str(r['seed']) for r in rs)} | "
                      + " | ".join(_cell([r[k] for r in rs]) for k in
-                                  ("success", "greedy", "length", "coverage", "learner_right", "advisor_right"))
+                                  ("success", "greedy", "length", "coverage", "still", "learner_right",
+                                   "advisor_right"))
                      + " |")
     return "\n".join(lines)
 

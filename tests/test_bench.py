@@ -490,9 +490,10 @@ def test_advisor_lag_finds_the_exit_and_averages_the_advisor_signals_before_it(t
 
 
 def test_grid_probe_reads_success_coverage_and_right_moves_of_saved_grid_policies(tmp_path):
-    """bench/grid_probe.py: a policy that only moves E never reaches the goal nor an expert cell; one that
-    moves E or N walks a staircase to the goal and puts all its mass on the two right moves; a uniform
-    policy puts 2/8 there; a run of another task is refused."""
+    """bench/grid_probe.py: a policy that only moves E never reaches the goal nor an expert cell, and stands
+    at the edge once there; one that moves E or N walks a staircase to the goal and puts all its mass on the
+    two right moves; one that moves NE stands still on every step; a uniform policy puts 2/8 on the right
+    moves; a run of another task is refused."""
     import json
 
     import grid_probe
@@ -518,9 +519,12 @@ def test_grid_probe_reads_success_coverage_and_right_moves_of_saved_grid_policie
     east = grid_probe.probe_run(run("east", [20.0] + [0.0] * 7), episodes=20, seed=0)
     assert east["success"] == 0.0 and east["greedy"] == 0.0 and east["coverage"] == 0.0
     assert east["length"] == 20 and east["learner_right"] > 0.99
+    assert east["still"] == 15 / 20                              # 5 moves to the east edge, then 15 stands
     stairs = grid_probe.probe_run(run("stairs", [20.0, 20.0] + [0.0] * 6), episodes=50, seed=0)
     assert stairs["success"] > 0.9 and stairs["length"] < 20 and stairs["coverage"] > 0.2
-    assert stairs["learner_right"] > 0.99
+    assert stairs["learner_right"] > 0.99 and 0 < stairs["still"] < 0.3    # it stands only at an edge
+    diagonal = grid_probe.probe_run(run("ne", [0.0] * 4 + [20.0] + [0.0] * 3), episodes=3, seed=0)
+    assert diagonal["still"] == 1.0 and diagonal["coverage"] == 0.0    # NE is no move without diagonals
     uniform = grid_probe.probe_run(run("uniform", [0.0] * 8), episodes=5, seed=0)
     assert abs(uniform["learner_right"] - 0.25) < 1e-6
     assert "| arm | rl | 0, 0, 0 |" in grid_probe.table([east, stairs, uniform])

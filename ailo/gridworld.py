@@ -8,7 +8,11 @@ transition by how many moves it is from the expert's. Eight discrete actions: th
 * e-MDP (mismatch ``none``): all eight moves work, so the expert walks the main diagonal from
   ``(0, 0)`` to ``(n-1, n-1)`` in ``n - 1`` steps.
 * l-MDP (mismatch ``nodiag``): a diagonal move is infeasible, the agent stays where it is. Only the
-  4-neighbour moves change the state, so no learner can reproduce a single expert transition.
+  4-neighbour moves change the state, so no learner can reproduce a single expert transition. The
+  eight actions remain, so the learner has a move that stands still on every cell.
+* l-MDP (mismatch ``axis``): the action set holds only the four axis moves E, N, W, S (the paper's
+  wording: the learner "is restricted to only horizontal and vertical movements"). A move into the
+  grid's edge still leaves the agent where it is, so it can stand still only at the edges.
 
 Reward (never shown to an imitation algorithm): ``+1`` on reaching the goal cell, which ends the
 episode. The time limit is ``4 (n - 1)`` steps, so an l-MDP agent has room to reach the goal along
@@ -26,17 +30,20 @@ DIAGONAL = np.array([False, False, False, False, True, True, True, True])
 
 
 class GridWorld(gym.Env):
-    """Deterministic ``n x n`` grid; ``allow_diagonal`` is the only physical parameter."""
+    """Deterministic ``n x n`` grid. ``allow_diagonal``: a diagonal action moves diagonally (else it
+    leaves the agent where it is); ``axis_only``: the action set holds the four axis moves only (then no
+    diagonal action exists, whatever ``allow_diagonal`` says)."""
 
     metadata = {"render_modes": []}
 
-    def __init__(self, size: int = 6, allow_diagonal: bool = True):
+    def __init__(self, size: int = 6, allow_diagonal: bool = True, axis_only: bool = False):
         if size < 2:
             raise ValueError("grid size must be at least 2")
         self.size = int(size)
-        self.allow_diagonal = bool(allow_diagonal)
+        self.axis_only = bool(axis_only)
+        self.allow_diagonal = bool(allow_diagonal) and not self.axis_only
         self.observation_space = gym.spaces.Box(0.0, 1.0, shape=(2 * (self.size - 1),), dtype=np.float64)
-        self.action_space = gym.spaces.Discrete(len(MOVES))
+        self.action_space = gym.spaces.Discrete(int((~DIAGONAL).sum()) if self.axis_only else len(MOVES))
         self.max_episode_steps = 4 * (self.size - 1)
         self.pos = np.zeros(2, dtype=np.int64)
 

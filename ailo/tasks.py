@@ -18,7 +18,8 @@ Mismatch kinds for MuJoCo tasks (applied to the compiled ``MjModel`` after ``mak
 Terms compose with ``+``, each kind at most once, factors in [0.01, 100]. After the
 change :func:`mujoco.mj_setConst` recomputes the model's derived constants.
 
-The built-in ``grid`` task (paper Appendix A.3) accepts ``none`` and ``nodiag``.
+The built-in ``grid`` task (paper Appendix A.3) accepts ``none``, ``nodiag`` (a diagonal move leaves the
+agent where it is) and ``axis`` (the learner has the four axis moves only); the two do not compose.
 """
 
 from __future__ import annotations
@@ -77,14 +78,17 @@ TASKS: dict[str, TaskSpec] = {
     "walker": TaskSpec("walker", "Walker2d-v5"),
     "ant": TaskSpec("ant", "Ant-v5", obs_qpos_skip=2),
     "humanoid": TaskSpec("humanoid", "Humanoid-v5", demo_transitions=1000, obs_qpos_skip=2),
-    "grid": TaskSpec("grid", None, max_episode_steps=20, demo_transitions=5, mismatch_kinds=("nodiag",),
+    "grid": TaskSpec("grid", None, max_episode_steps=20, demo_transitions=5, mismatch_kinds=("nodiag", "axis"),
                      factory=GridWorld, obs_qpos_skip=None, ends_on="success"),
 }
 
 #: The factors a mismatch term may take (beyond them the simulation is no longer physical).
 FACTOR_RANGE = (0.01, 100.0)
 #: Default factor of each mismatch kind; ``None`` for kinds that take no factor.
-MISMATCH_DEFAULTS: dict[str, float | None] = {"heavy": 2.0, "light": 0.5, "drag": 2.0, "nodiag": None}
+MISMATCH_DEFAULTS: dict[str, float | None] = {"heavy": 2.0, "light": 0.5, "drag": 2.0, "nodiag": None,
+                                               "axis": None}
+#: Kinds that say the same thing two ways and so do not compose.
+EXCLUSIVE_KINDS: tuple[frozenset[str], ...] = (frozenset({"nodiag", "axis"}),)
 
 
 def get_task(name: str) -> TaskSpec:
@@ -170,6 +174,11 @@ def parse_mismatch(text: str, task: TaskSpec | str | None = None) -> Mismatch:
                                 f"where the simulation stays physical: write e.g. {kind}:2")
         terms.append((kind, factor))
     mm = Mismatch(tuple(terms))
+    for group in EXCLUSIVE_KINDS:
+        both = [k for k, _ in mm.terms if k in group]
+        if len(both) > 1:
+            raise AiloError(f"mismatches {both[0]!r} and {both[1]!r} do not compose (in {text!r}): both take the "
+                            f"diagonal moves away; write one of them")
     if task is not None:
         bad = [k for k, _ in mm.terms if k not in task.mismatch_kinds]
         if bad:
@@ -217,7 +226,7 @@ def physical_parameters(env: gym.Env) -> dict:
     """The parameters a mismatch touches, as plain JSON-able values."""
     base = env.unwrapped
     if isinstance(base, GridWorld):
-        return {"grid_size": base.size, "diagonal_moves": base.allow_diagonal}
+        return {"grid_size": base.size, "diagonal_moves": base.allow_diagonal, "actions": int(base.action_space.n)}
     model = base.model
     dofs = ~root_dofs(model)
     return {
@@ -238,7 +247,7 @@ def make_env(task: TaskSpec | str, mismatch: Mismatch | str = "none", **env_kwar
     mm = parse_mismatch(mismatch, task) if isinstance(mismatch, str) else mismatch
     if task.factory is not None:
         if task.name == "grid":
-            return task.factory(allow_diagonal=not mm.has("nodiag"), **env_kwargs)
+            return task.factory(allow_diagonal=not mm.has("nodiag"), axis_only=mm.has("axis"), **env_kwargs)
         return task.factory(**env_kwargs)
     env = gym.make(task.env_id, disable_env_checker=True, **env_kwargs).unwrapped
     apply_mismatch(env.model, env.data, mm)

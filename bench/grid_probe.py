@@ -73,8 +73,8 @@ def right_moves(loaded, env) -> float:
 
 
 def probe_run(run: Path, episodes: int, seed: int) -> dict:
-    from ailo.gridworld import GridWorld
     from ailo.policy_io import load_policy
+    from ailo.tasks import make_env
 
     try:
         train = json.loads((run / "config.json").read_text())["train"]
@@ -83,7 +83,7 @@ def probe_run(run: Path, episodes: int, seed: int) -> dict:
                          f"written by `ailo train` or bench/benchmark.py") from None
     if train.get("task") != "grid":
         raise ValueError(f"{run} is a run of task {train.get('task')!r}, not grid: pass grid-world runs")
-    env = GridWorld(allow_diagonal=train.get("mismatch") != "nodiag")
+    env = make_env("grid", train.get("mismatch", "none"))
     learner = load_policy(run / "policy")
     row = {"run": str(run), "arm": run.parent.name, "algo": train["algo"], "seed": train["seed"],
            **rollouts(learner, env, episodes, np.random.default_rng(seed)),

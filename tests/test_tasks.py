@@ -16,7 +16,8 @@ def test_parse_defaults_and_composition():
 
 
 @pytest.mark.parametrize("bad", ["foo", "heavy:x", "heavy:-1", "heavy:0", "drag:nan", "heavy+bogus:2", "nodiag:2",
-                                 "heavy+heavy", "heavy:1e300", "none+heavy", "light:inf", "drag:0.001"])
+                                 "heavy+heavy", "heavy:1e300", "none+heavy", "light:inf", "drag:0.001",
+                                 "axis:2", "nodiag+axis"])
 def test_parse_errors_name_the_fix(bad):
     with pytest.raises(AiloError) as e:
         parse_mismatch(bad)
@@ -92,3 +93,28 @@ def test_grid_nodiag_blocks_diagonal_moves():
     for env in (e, lenv):
         env.reset(seed=0)
     assert e.step(4)[0].tolist() != lenv.step(4)[0].tolist()  # NE moves in the e-MDP only
+
+
+def test_grid_axis_has_the_four_axis_moves_only_and_stands_only_at_the_edge():
+    """``axis``: the learner's action set is E, N, W, S; from the start it can stand only by moving into
+    the edge (W, S), and on an inner cell every action moves it; the e-MDP keeps its eight actions."""
+    from ailo.tasks import describe
+
+    env = make_env("grid", "axis")
+    assert env.action_space.n == 4 and make_env("grid", "none").action_space.n == 8
+    stands = []
+    for a in range(4):                                        # E, N, W, S from the start (0, 0)
+        start, _ = env.reset(seed=0)
+        stands.append(env.step(a)[0].tolist() == start.tolist())
+    assert stands == [False, False, True, True]
+    env.reset()
+    env.step(0), env.step(1)                                  # to the inner cell (1, 1)
+    inner = env.pos.copy()
+    for a in range(4):
+        env.pos = inner.copy()
+        env.step(a)
+        assert not (env.pos == inner).all()
+    d = describe("grid", "axis")
+    assert d["e_mdp"]["actions"] == 8 and d["l_mdp"]["actions"] == 4 and not d["l_mdp"]["diagonal_moves"]
+    with pytest.raises(AiloError, match="do not compose"):
+        parse_mismatch("nodiag+axis", "grid")

@@ -15,7 +15,8 @@ l-MDP has no diagonal moves, so it can reach the goal only along a staircase. Fo
   not for moving, can stand still on a paid cell;
 - ``learner right moves`` and, for AILO runs, ``advisor right moves``: the probability the policy puts,
   at the expert cells ``(i, i)``, ``i < n-1``, on the moves E and N, the two that land one step from the
-  next expert cell (the optimum of the advisor's objective, Eq. 4); 2/8 for a uniform policy.
+  next expert cell (the optimum of the advisor's objective, Eq. 4); 2/8 for a uniform policy (2/4 under
+  ``axis``, whose learner has the four axis moves only).
 
 Rows are grouped by the run's parent folder (one arm of a grid) and algorithm: mean ± sample std
 (ddof 1) over the runs of a group. ``--out`` writes ``grid_probe.md`` and ``grid_probe.csv`` there.

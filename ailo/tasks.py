@@ -87,7 +87,7 @@ FACTOR_RANGE = (0.01, 100.0)
 #: Default factor of each mismatch kind; ``None`` for kinds that take no factor.
 MISMATCH_DEFAULTS: dict[str, float | None] = {"heavy": 2.0, "light": 0.5, "drag": 2.0, "nodiag": None,
                                                "axis": None}
-#: Kinds that say the same thing two ways and so do not compose.
+#: Kinds that are alternatives to one another (two l-MDPs without diagonal moves) and so do not compose.
 EXCLUSIVE_KINDS: tuple[frozenset[str], ...] = (frozenset({"nodiag", "axis"}),)
 
 

@@ -15,7 +15,8 @@ l-MDP has no diagonal moves, so it can reach the goal only along a staircase. Fo
   not for moving, can stand still on a paid cell;
 - ``learner right moves`` and, for AILO runs, ``advisor right moves``: the probability the policy puts,
   at the expert cells ``(i, i)``, ``i < n-1``, on the moves E and N, the two that land one step from the
-  next expert cell (the optimum of the advisor's objective, Eq. 4); 2/8 for a uniform policy.
+  next expert cell (the optimum of the advisor's objective, Eq. 4); 2/8 for a uniform policy (2/4 under
+  ``axis``, whose learner has the four axis moves only).
 
 Rows are grouped by the run's parent folder (one arm of a grid) and algorithm: mean ± sample std
 (ddof 1) over the runs of a group. ``--out`` writes ``grid_probe.md`` and ``grid_probe.csv`` there.
@@ -73,8 +74,8 @@ def right_moves(loaded, env) -> float:
 
 
 def probe_run(run: Path, episodes: int, seed: int) -> dict:
-    from ailo.gridworld import GridWorld
     from ailo.policy_io import load_policy
+    from ailo.tasks import make_env
 
     try:
         train = json.loads((run / "config.json").read_text())["train"]
@@ -83,7 +84,7 @@ def probe_run(run: Path, episodes: int, seed: int) -> dict:
                          f"written by `ailo train` or bench/benchmark.py") from None
     if train.get("task") != "grid":
         raise ValueError(f"{run} is a run of task {train.get('task')!r}, not grid: pass grid-world runs")
-    env = GridWorld(allow_diagonal=train.get("mismatch") != "nodiag")
+    env = make_env("grid", train.get("mismatch", "none"))
     learner = load_policy(run / "policy")
     row = {"run": str(run), "arm": run.parent.name, "algo": train["algo"], "seed": train["seed"],
            **rollouts(learner, env, episodes, np.random.default_rng(seed)),

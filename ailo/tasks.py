@@ -87,8 +87,11 @@ FACTOR_RANGE = (0.01, 100.0)
 #: Default factor of each mismatch kind; ``None`` for kinds that take no factor.
 MISMATCH_DEFAULTS: dict[str, float | None] = {"heavy": 2.0, "light": 0.5, "drag": 2.0, "nodiag": None,
                                                "axis": None}
-#: Kinds that are alternatives to one another (two l-MDPs without diagonal moves) and so do not compose.
-EXCLUSIVE_KINDS: tuple[frozenset[str], ...] = (frozenset({"nodiag", "axis"}),)
+#: Kinds that are alternatives to one another and so do not compose, each group with the reason its
+#: refusal names.
+EXCLUSIVE_KINDS: dict[frozenset[str], str] = {
+    frozenset({"nodiag", "axis"}): "both take the diagonal moves away, in two different ways",
+}
 
 
 def get_task(name: str) -> TaskSpec:
@@ -128,7 +131,22 @@ class Mismatch:
         return "+".join(parts)
 
 
-_MISMATCH_HELP = "use none, heavy[:k], light[:k], drag[:k] or a '+' composition such as heavy:1.5+drag:3"
+def _mismatch_help(task: TaskSpec | None) -> str:
+    """What to write instead of a bad mismatch: the kinds of ``task``, or of every task by group."""
+
+    def forms(kinds: tuple[str, ...]) -> str:
+        written = [k if MISMATCH_DEFAULTS[k] is None else f"{k}[:k]" for k in kinds]
+        factored = [k for k in kinds if MISMATCH_DEFAULTS[k] is not None]
+        if len(factored) > 1:
+            return f"{', '.join(written)} or a '+' composition such as {factored[0]}:1.5+{factored[-1]}:3"
+        return " or ".join([", ".join(written[:-1]), written[-1]] if len(written) > 1 else written)
+
+    if task is not None:
+        return f"use none, {forms(task.mismatch_kinds)}"
+    groups: dict[tuple[str, ...], list[str]] = {}
+    for spec in TASKS.values():
+        groups.setdefault(spec.mismatch_kinds, []).append(spec.name)
+    return "use none, " + "; or ".join(f"{forms(kinds)} ({', '.join(names)})" for kinds, names in groups.items())
 
 
 def parse_mismatch(text: str, task: TaskSpec | str | None = None) -> Mismatch:
@@ -139,7 +157,7 @@ def parse_mismatch(text: str, task: TaskSpec | str | None = None) -> Mismatch:
     if isinstance(task, str):
         task = get_task(task)
     if not isinstance(text, str):
-        raise AiloError(f"mismatch {text!r} is not a string: {_MISMATCH_HELP}")
+        raise AiloError(f"mismatch {text!r} is not a string: {_mismatch_help(task)}")
     raw = text.strip().lower()
     if raw in ("", "none"):
         return Mismatch()
@@ -151,7 +169,7 @@ def parse_mismatch(text: str, task: TaskSpec | str | None = None) -> Mismatch:
         if kind == "none":
             raise AiloError(f"'none' cannot be composed with other terms (in {text!r}): write the other terms alone")
         if kind not in MISMATCH_DEFAULTS:
-            raise AiloError(f"unknown mismatch {kind!r} in {text!r}: {_MISMATCH_HELP}")
+            raise AiloError(f"unknown mismatch {kind!r} in {text!r}: {_mismatch_help(task)}")
         if any(k == kind for k, _ in terms):
             raise AiloError(f"mismatch {kind!r} appears twice in {text!r}: give it once, with the product of the "
                             f"factors (e.g. {kind}:4)")
@@ -174,11 +192,11 @@ def parse_mismatch(text: str, task: TaskSpec | str | None = None) -> Mismatch:
                                 f"where the simulation stays physical: write e.g. {kind}:2")
         terms.append((kind, factor))
     mm = Mismatch(tuple(terms))
-    for group in EXCLUSIVE_KINDS:
+    for group, reason in EXCLUSIVE_KINDS.items():
         both = [k for k, _ in mm.terms if k in group]
         if len(both) > 1:
-            raise AiloError(f"mismatches {both[0]!r} and {both[1]!r} do not compose (in {text!r}): both take the "
-                            f"diagonal moves away; write one of them")
+            raise AiloError(f"mismatches {both[0]!r} and {both[1]!r} do not compose (in {text!r}): {reason}; "
+                            f"write one of them")
     if task is not None:
         bad = [k for k, _ in mm.terms if k not in task.mismatch_kinds]
         if bad:

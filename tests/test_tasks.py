@@ -33,6 +33,19 @@ def test_mismatch_must_apply_to_task():
         parse_mismatch("none", "cartpole")
 
 
+def test_unknown_mismatch_help_lists_the_kinds_of_the_task():
+    def message(task):
+        with pytest.raises(AiloError, match="unknown mismatch 'wobbly'") as e:
+            parse_mismatch("wobbly", task)
+        return str(e.value)
+
+    grid, hopper, anywhere = message("grid"), message("hopper"), message(None)
+    assert grid.endswith("use none, nodiag or axis") and "heavy" not in grid
+    assert "heavy[:k], light[:k], drag[:k]" in hopper and "nodiag" not in hopper and "axis" not in hopper
+    # without a task every kind is named, with the tasks it applies to
+    assert "heavy[:k]" in anywhere and "nodiag or axis (grid)" in anywhere and "(hopper, " in anywhere
+
+
 def _next_state(task, mismatch, seed=0):
     env = make_env(task, mismatch)
     env.reset(seed=seed)
@@ -116,5 +129,5 @@ def test_grid_axis_has_the_four_axis_moves_only_and_stands_only_at_the_edge():
         assert not (env.pos == inner).all()
     d = describe("grid", "axis")
     assert d["e_mdp"]["actions"] == 8 and d["l_mdp"]["actions"] == 4 and not d["l_mdp"]["diagonal_moves"]
-    with pytest.raises(AiloError, match="do not compose"):
+    with pytest.raises(AiloError, match="do not compose .*both take the diagonal moves away"):
         parse_mismatch("nodiag+axis", "grid")

@@ -409,7 +409,8 @@ def action_dim(act_space: gym.Space) -> int:
 
 
 def default_entropy_target(act_space: gym.Space) -> float:
-    """``-|A|`` for continuous actions (SAC's). Discrete (grid world): ``0.5 log n`` nats, half the max."""
+    """``-|A|`` for continuous actions (SAC's). Discrete: ``0.5 log n`` nats, half the max (the grid world
+    names its own, :attr:`ailo.tasks.TaskSpec.entropy_target`)."""
     if isinstance(act_space, gym.spaces.Discrete):
         return 0.5 * math.log(int(act_space.n))
     return -float(act_space.shape[0])

@@ -82,8 +82,8 @@ class PPOConfig:
                                              "neither dodges the MaxEnt term nor collects it (docs/ppo.md).",
                                       before=False)
     entropy_target: float | None = setting(None, "Target entropy (none: the task's own where it has one, Hopper's "
-                                                 "-6; else -|A| for continuous actions, 0.5 log n for discrete; "
-                                                 "experts keep -|A|).", optional=True)
+                                                 "-6, the grid's 0.2; else -|A| for continuous actions, 0.5 log n "
+                                                 "for discrete; experts keep -|A|).", optional=True)
     normalize_obs: bool = setting(True, "Running normalization of the learner's observations.")
     normalize_reward: bool = setting(True, "Divide the reward by the running std of the discounted return.")
 

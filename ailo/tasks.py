@@ -67,9 +67,12 @@ class TaskSpec:
     ``None`` for tasks whose state cannot be set from an observation."""
     entropy_target: float | None = None
     """PPO's entropy target on this task when a run names none (``--ppo entropy-target``); ``None``:
-    the action space's (:func:`ailo.nets.default_entropy_target`, ``-|A|``). Hopper's -6 (``-2|A|``) was
-    chosen on tuning seeds (results/hopper_late, results/hopper_ent_wide); no other task has been
-    screened. Experts (``ailo train-expert``) keep the action space's target, their measured recipe."""
+    the action space's (:func:`ailo.nets.default_entropy_target`, ``-|A|``, or ``0.5 log n`` for ``n``
+    discrete actions). Hopper's -6 (``-2|A|``) was chosen on tuning seeds (results/hopper_late,
+    results/hopper_ent_wide), the grid's 0.2 nats likewise (results/grid_advisor: ``0.5 log n`` is above
+    what a walk to the goal needs, and a learner that has found the goal loses it when alpha rises); no
+    other task has been screened. Experts (``ailo train-expert``) keep the action space's target, their
+    measured recipe."""
 
 
 TASKS: dict[str, TaskSpec] = {
@@ -79,7 +82,7 @@ TASKS: dict[str, TaskSpec] = {
     "ant": TaskSpec("ant", "Ant-v5", obs_qpos_skip=2),
     "humanoid": TaskSpec("humanoid", "Humanoid-v5", demo_transitions=1000, obs_qpos_skip=2),
     "grid": TaskSpec("grid", None, max_episode_steps=20, demo_transitions=5, mismatch_kinds=("nodiag", "axis"),
-                     factory=GridWorld, obs_qpos_skip=None, ends_on="success"),
+                     factory=GridWorld, obs_qpos_skip=None, ends_on="success", entropy_target=0.2),
 }
 
 #: The factors a mismatch term may take (beyond them the simulation is no longer physical).

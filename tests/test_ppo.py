@@ -136,9 +136,9 @@ def test_target_kl_stops_the_epochs_early():
 
 
 def test_hopper_learners_get_the_tasks_entropy_target_and_experts_keep_minus_the_action_dims():
-    """Hopper names its own target (-6, ``TaskSpec.entropy_target``): a run that gives none gets it,
-    written into its config as a number; a given target wins; a task without one keeps -|A| (here the
-    grid world's 0.5 log n) and its config's "none"; ``train-expert``'s recipe is the action space's."""
+    """Hopper names its own target (-6, ``TaskSpec.entropy_target``) and so does the grid (0.2): a run
+    that gives none gets it, written into its config as a number; a given target wins; a task without
+    one keeps -|A| (Walker: -6) and its config's "none"; ``train-expert``'s recipe is the action space's."""
     import math
 
     from ailo.stages.train_expert import expert_ppo
@@ -153,9 +153,15 @@ def test_hopper_learners_get_the_tasks_entropy_target_and_experts_keep_minus_the
     assert t.ppo.entropy_target == -2.5
     t.close()
     g = Trainer(tiny_config("rl", task="grid", iterations=1))
-    assert g.cfg.ppo.entropy_target is None and g.ppo.entropy_target == pytest.approx(0.5 * math.log(g.vec.action_space.n))
-    assert g.fingerprint()["ppo.entropy-target"] == g.ppo.entropy_target
+    assert g.ppo.entropy_target == 0.2 and g.cfg.ppo.entropy_target == 0.2 and g.fingerprint()["ppo.entropy-target"] == 0.2
     g.close()
+    g = Trainer(tiny_config("rl", task="grid", iterations=1, ppo={"entropy_target": 0.5 * math.log(8)}))
+    assert g.ppo.entropy_target == pytest.approx(0.5 * math.log(g.vec.action_space.n))      # the former default
+    g.close()
+    w = Trainer(tiny_config("rl", task="walker", iterations=1))
+    assert w.cfg.ppo.entropy_target is None and w.ppo.entropy_target == -6.0 == -w.vec.action_space.shape[0]
+    assert w.fingerprint()["ppo.entropy-target"] == w.ppo.entropy_target
+    w.close()
     assert expert_ppo("hopper", None).entropy_target == -3.0
     assert expert_ppo("walker", {"lr": "1e-4"}).entropy_target == -6.0
     assert expert_ppo("hopper", {"entropy-target": "-6"}).entropy_target == -6.0

@@ -515,14 +515,17 @@ def test_a_checkpoint_from_before_the_tasks_entropy_target_resumes_by_what_none_
     """Fingerprints once held ``ppo.entropy-target`` as given (none: -|A|, Hopper's -3). Hopper's own
     target (-6) is applied when none is given: such a checkpoint resumes at -3 exactly and is refused,
     naming both numbers, at the new default; other tasks' "none" meant what it means today."""
+    import math
+
     from ailo.checkpoint import load_state, save_state
     from ailo.errors import AiloError
     from ailo.trainer import Trainer
     from conftest import same_rows, tiny_config
 
+    before = {"hopper": -3.0, "grid": 0.5 * math.log(8)}                  # what "none" meant then
+
     def old_checkpoint(task: str, folder):
-        t = Trainer(tiny_config("rl", task=task, iterations=3, ppo={"entropy_target": -3.0 if task == "hopper"
-                                                                    else None}))
+        t = Trainer(tiny_config("rl", task=task, iterations=3, ppo={"entropy_target": before[task]}))
         t.step()
         state = t.state_dict()
         state["fingerprint"]["ppo.entropy-target"] = None                # as the older version wrote it
@@ -540,7 +543,10 @@ def test_a_checkpoint_from_before_the_tasks_entropy_target_resumes_by_what_none_
     with pytest.raises(AiloError, match=r"written with ppo.entropy-target=-3.0, this run asks ppo.entropy-target=-6.0"):
         Trainer(tiny_config("rl", iterations=3)).load_state_dict(old)
     grid_old = old_checkpoint("grid", tmp_path / "grid")
-    g = Trainer(tiny_config("rl", task="grid", iterations=3))             # "none" is 0.5 log n, then and now
+    g = Trainer(tiny_config("rl", task="grid", iterations=3, ppo={"entropy_target": before["grid"]}))
     g.load_state_dict(grid_old)
     assert g.iteration == 1
+    g.close()
+    with pytest.raises(AiloError, match=r"written with ppo.entropy-target=1.03972.*this run asks ppo.entropy-target=0.2"):
+        Trainer(tiny_config("rl", task="grid", iterations=3)).load_state_dict(grid_old)
     full.close(), resumed.close(), g.close()

@@ -514,7 +514,8 @@ def test_every_setting_added_since_the_first_checkpoints_says_what_older_runs_ra
 def test_a_checkpoint_from_before_the_tasks_entropy_target_resumes_by_what_none_meant_then(tmp_path):
     """Fingerprints once held ``ppo.entropy-target`` as given (none: -|A|, Hopper's -3). Hopper's own
     target (-6) is applied when none is given: such a checkpoint resumes at -3 exactly and is refused,
-    naming both numbers, at the new default; other tasks' "none" meant what it means today."""
+    naming both numbers, at the new default; the grid's own target (0.2, since) likewise against its
+    former 0.5 log 8."""
     import math
 
     from ailo.checkpoint import load_state, save_state
@@ -546,7 +547,6 @@ def test_a_checkpoint_from_before_the_tasks_entropy_target_resumes_by_what_none_
     g = Trainer(tiny_config("rl", task="grid", iterations=3, ppo={"entropy_target": before["grid"]}))
     g.load_state_dict(grid_old)
     assert g.iteration == 1
-    g.close()
     with pytest.raises(AiloError, match=r"written with ppo.entropy-target=1.03972.*this run asks ppo.entropy-target=0.2"):
         Trainer(tiny_config("rl", task="grid", iterations=3)).load_state_dict(grid_old)
     full.close(), resumed.close(), g.close()

@@ -4,6 +4,7 @@ writing a run folder (policy, metrics, curve, config, checkpoint)."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
@@ -35,7 +36,8 @@ def load_run(folder: str | Path) -> Trainer:
     """The trainer of a run folder written by ``ailo train``, at its last checkpoint, for scripts
     that probe a finished run. The run's resolved settings come from its ``config.json``; a setting
     its version did not have yet takes its ``before`` value (:func:`ailo.config.setting`), as its
-    checkpoint does on resume."""
+    checkpoint does on resume. A config.json written before it held the applied entropy target (``None``)
+    takes the target the checkpoint was trained with, so a run made before a task's default changed loads."""
     import json
 
     from ailo.algorithms import get_algorithm
@@ -54,6 +56,8 @@ def load_run(folder: str | Path) -> Trainer:
     except (OSError, ValueError, KeyError, TypeError) as e:
         raise AiloError(f"{folder}/config.json is missing or not a run's ({str(e).splitlines()[0][:60]}): pass a "
                         f"run folder written by `ailo train`") from None
+    if cfg.ppo.entropy_target is None and (folder / "checkpoint" / "trainer.json").exists():
+        cfg = replace(cfg, ppo=replace(cfg.ppo, entropy_target=_trained_entropy_target(folder / "checkpoint", cfg)))
     demos = load_demos(conf["demos"], task=cfg.task) if conf.get("demos") else None
     red = load_red(conf["red"]) if conf.get("red") and "red" in cls.requires else None
     trainer = Trainer(cfg, demos=demos, red=red)
@@ -61,6 +65,23 @@ def load_run(folder: str | Path) -> Trainer:
         trainer.close()
         raise AiloError(f"{folder}/checkpoint holds no checkpoint: pass a finished run folder")
     return trainer
+
+
+def _trained_entropy_target(checkpoint: Path, cfg: TrainConfig) -> float:
+    """The entropy target a checkpoint was trained with: its fingerprint's number, or, in fingerprints
+    written before they held the applied target (``None``), the action space's, which "none" meant then."""
+    from ailo.checkpoint import load_state
+    from ailo.nets import default_entropy_target
+    from ailo.tasks import make_env
+
+    target = (load_state(checkpoint, "trainer", kind="checkpoint").get("fingerprint") or {}).get("ppo.entropy-target")
+    if target is not None:
+        return float(target)
+    env = make_env(cfg.task, cfg.mismatch)
+    try:
+        return default_entropy_target(env.action_space)
+    finally:
+        env.close()
 
 
 #: What a run folder holds (besides the algorithm's extra policies, e.g. ``advisor/``).
@@ -91,7 +112,8 @@ def run_training(cfg: TrainConfig, out: str | Path, demos=None, red=None, resume
         out.mkdir(parents=True, exist_ok=True)
         files = [*RUN_FILES, *trainer.algo.extra_policies()]
         write_owner(out, "run", files, algo=cfg.algo, seed=cfg.seed, task=cfg.task, mismatch=str(trainer.mismatch))
-        write_json(out / "config.json", {"train": cfg.to_dict(), "algo_params": to_dict(trainer.params),
+        # the trainer's config: a setting a run leaves to its task (PPO's entropy target) as the number applied
+        write_json(out / "config.json", {"train": trainer.cfg.to_dict(), "algo_params": to_dict(trainer.params),
                                          "library_versions": library_versions(), **(meta or {})})
         label = f"{cfg.algo} {cfg.task}/{trainer.mismatch}"
         with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),

@@ -462,6 +462,44 @@ def test_load_run_reads_a_run_folder_written_before_a_setting_existed(tmp_path):
     t.close()
 
 
+def test_a_run_folder_records_the_applied_entropy_target_and_one_from_before_a_default_changed_loads(tmp_path):
+    """config.json holds the target a run applied (the grid's 0.2 when it names none), so a later change
+    of the default does not relabel it; a folder written when config.json held ``None`` (here at the grid's
+    former 0.5 log 8) loads in ``load_run`` at the target its checkpoint was trained with."""
+    import json
+    import math
+
+    from ailo.checkpoint import load_state, save_state
+    from ailo.demos import write_demos
+    from ailo.stages.common import load_run, run_training
+    from conftest import tiny_config
+    from test_baselines import random_demos
+
+    demos = random_demos("grid", n=5)
+    write_demos(tmp_path / "demos.h5", demos.observations, demos.next_observations, task="grid", mismatch="none",
+                expert_return_mean=1.0, expert_return_std=0.0, n_rollouts=1, seed=0)
+    meta = {"demos": str(tmp_path / "demos.h5"), "red": None}
+    run_training(tiny_config("gaifo", task="grid", mismatch="axis", iterations=2), tmp_path / "new", demos=demos,
+                 show_progress=False, meta=meta)
+    assert json.loads((tmp_path / "new" / "config.json").read_text())["train"]["ppo"]["entropy_target"] == 0.2
+    former = 0.5 * math.log(4)
+    run_training(tiny_config("gaifo", task="grid", mismatch="axis", iterations=2, ppo={"entropy_target": former}),
+                 tmp_path / "old", demos=demos, show_progress=False, meta=meta)
+    conf = json.loads((tmp_path / "old" / "config.json").read_text())
+    conf["train"]["ppo"]["entropy_target"] = None                              # as the older version wrote it
+    (tmp_path / "old" / "config.json").write_text(json.dumps(conf))
+    t = load_run(tmp_path / "old")
+    assert t.ppo.entropy_target == former and t.iteration == 2
+    t.close()
+    ck = tmp_path / "old" / "checkpoint"                                       # and a fingerprint of before
+    state = load_state(ck, "trainer", kind="checkpoint")
+    state["fingerprint"]["ppo.entropy-target"] = None
+    save_state(ck, "trainer", state, kind="checkpoint", versioned=True)
+    t = load_run(tmp_path / "old")
+    assert t.ppo.entropy_target == former and t.iteration == 2
+    t.close()
+
+
 #: The settings every checkpoint has recorded since checkpoints record settings. A setting added since
 #: must say with ``before=`` what older runs ran with, or their folders can no longer be resumed or probed.
 SETTINGS_OF_THE_FIRST_CHECKPOINTS = {

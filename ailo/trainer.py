@@ -92,6 +92,13 @@ def _show(v) -> str:
     return ",".join(map(str, v)) if isinstance(v, (list, tuple)) else repr(v) if isinstance(v, str) else str(v)
 
 
+def trained_entropy_target(fingerprint: dict, act_space) -> float:
+    """The entropy target a checkpoint's fingerprint was trained with: its number, or, in fingerprints
+    written before they held the applied target (``None``), the action space's, which "none" meant then."""
+    target = fingerprint.get("ppo.entropy-target")
+    return default_entropy_target(act_space) if target is None else float(target)
+
+
 class Trainer:
     """Runs ``cfg.algo`` in ``cfg.task`` under ``cfg.mismatch``; see the module docstring."""
 
@@ -309,8 +316,7 @@ class Trainer:
         # a setting newer than the checkpoint: the writer ran as the setting's ``before`` value does
         before = {**_keyed("ppo.", values_before(self.cfg.ppo)), **_keyed("", values_before(self.params))}
         if isinstance(saved, dict) and saved.get("ppo.entropy-target", 0.0) is None:
-            # written before fingerprints held the applied target: "none" was the action space's then
-            saved = {**saved, "ppo.entropy-target": default_entropy_target(self.vec.action_space)}
+            saved = {**saved, "ppo.entropy-target": trained_entropy_target(saved, self.vec.action_space)}
         now = self.fingerprint()
         for key in now:
             if saved.get(key, before.get(key)) != now[key]:

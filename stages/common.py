@@ -68,18 +68,15 @@ def load_run(folder: str | Path) -> Trainer:
 
 
 def _trained_entropy_target(checkpoint: Path, cfg: TrainConfig) -> float:
-    """The entropy target a checkpoint was trained with: its fingerprint's number, or, in fingerprints
-    written before they held the applied target (``None``), the action space's, which "none" meant then."""
+    """:func:`ailo.trainer.trained_entropy_target` of the checkpoint in ``checkpoint``."""
     from ailo.checkpoint import load_state
-    from ailo.nets import default_entropy_target
     from ailo.tasks import make_env
+    from ailo.trainer import trained_entropy_target
 
-    target = (load_state(checkpoint, "trainer", kind="checkpoint").get("fingerprint") or {}).get("ppo.entropy-target")
-    if target is not None:
-        return float(target)
+    fingerprint = load_state(checkpoint, "trainer", kind="checkpoint").get("fingerprint") or {}
     env = make_env(cfg.task, cfg.mismatch)
     try:
-        return default_entropy_target(env.action_space)
+        return trained_entropy_target(fingerprint, env.action_space)
     finally:
         env.close()
 

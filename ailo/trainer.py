@@ -99,6 +99,18 @@ def trained_entropy_target(fingerprint: dict, act_space) -> float:
     return default_entropy_target(act_space) if target is None else float(target)
 
 
+def checkpoint_entropy_target(checkpoint: str | Path, task: str, mismatch: str) -> float:
+    """:func:`trained_entropy_target` of the checkpoint in folder ``checkpoint`` of a run of ``task`` under
+    ``mismatch``, for a run folder whose ``config.json`` was written before it held the applied target.
+    Raises :class:`AiloError` where the checkpoint cannot be read."""
+    fingerprint = load_state(checkpoint, "trainer", kind="checkpoint").get("fingerprint") or {}
+    env = make_env(task, mismatch)
+    try:
+        return trained_entropy_target(fingerprint, env.action_space)
+    finally:
+        env.close()
+
+
 class Trainer:
     """Runs ``cfg.algo`` in ``cfg.task`` under ``cfg.mismatch``; see the module docstring."""
 

@@ -18,7 +18,7 @@ from ailo.outputs import claim_folder, finished_run, remove_own, write_owner
 from ailo.nets import RunningNorm, make_policy
 from ailo.policy_io import save_policy
 from ailo.ppo import PPOConfig
-from ailo.trainer import TrainConfig, Trainer
+from ailo.trainer import TrainConfig, Trainer, checkpoint_entropy_target
 
 
 def ppo_config(overrides: dict | None = None, **explicit) -> PPOConfig:
@@ -57,7 +57,8 @@ def load_run(folder: str | Path) -> Trainer:
         raise AiloError(f"{folder}/config.json is missing or not a run's ({str(e).splitlines()[0][:60]}): pass a "
                         f"run folder written by `ailo train`") from None
     if cfg.ppo.entropy_target is None and (folder / "checkpoint" / "trainer.json").exists():
-        cfg = replace(cfg, ppo=replace(cfg.ppo, entropy_target=_trained_entropy_target(folder / "checkpoint", cfg)))
+        cfg = replace(cfg, ppo=replace(cfg.ppo, entropy_target=checkpoint_entropy_target(
+            folder / "checkpoint", cfg.task, cfg.mismatch)))
     demos = load_demos(conf["demos"], task=cfg.task) if conf.get("demos") else None
     red = load_red(conf["red"]) if conf.get("red") and "red" in cls.requires else None
     trainer = Trainer(cfg, demos=demos, red=red)
@@ -65,20 +66,6 @@ def load_run(folder: str | Path) -> Trainer:
         trainer.close()
         raise AiloError(f"{folder}/checkpoint holds no checkpoint: pass a finished run folder")
     return trainer
-
-
-def _trained_entropy_target(checkpoint: Path, cfg: TrainConfig) -> float:
-    """:func:`ailo.trainer.trained_entropy_target` of the checkpoint in ``checkpoint``."""
-    from ailo.checkpoint import load_state
-    from ailo.tasks import make_env
-    from ailo.trainer import trained_entropy_target
-
-    fingerprint = load_state(checkpoint, "trainer", kind="checkpoint").get("fingerprint") or {}
-    env = make_env(cfg.task, cfg.mismatch)
-    try:
-        return trained_entropy_target(fingerprint, env.action_space)
-    finally:
-        env.close()
 
 
 #: What a run folder holds (besides the algorithm's extra policies, e.g. ``advisor/``).

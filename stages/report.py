@@ -40,6 +40,7 @@ from ailo.errors import AiloError
 from ailo.evaluation import only_survives
 from ailo.outputs import claim_folder, write_owner
 from ailo.tasks import get_task
+from ailo.trainer import checkpoint_entropy_target
 
 #: Evaluations averaged for the "last evaluations" column.
 LAST_K = 5
@@ -154,7 +155,16 @@ def _read_run(folder: Path) -> dict:
     if missing:
         raise AiloError(f"{folder}/metrics.json lacks {missing[0]!r}: pass folders written by `ailo train`")
     conf = _config(folder)
-    return {"folder": str(folder), "metrics": metrics, "rows": rows, "settings": _settings(conf),
+    settings = _settings(conf)
+    if settings.get("ppo.entropy-target") == "null" and (folder / "checkpoint" / "trainer.json").exists():
+        # written before config.json held the applied target: label the run with the target it was trained
+        # with, so it groups with the newer runs at that number (the checkpoint's fingerprint holds it)
+        try:
+            settings["ppo.entropy-target"] = json.dumps(checkpoint_entropy_target(
+                folder / "checkpoint", metrics["task"], metrics["mismatch"]))
+        except AiloError:
+            pass                                      # an unreadable checkpoint: the run keeps its label
+    return {"folder": str(folder), "metrics": metrics, "rows": rows, "settings": settings,
             "versions": _versions(conf)}
 
 

@@ -465,13 +465,15 @@ def test_load_run_reads_a_run_folder_written_before_a_setting_existed(tmp_path):
 def test_a_run_folder_records_the_applied_entropy_target_and_one_from_before_a_default_changed_loads(tmp_path):
     """config.json holds the target a run applied (the grid's 0.2 when it names none), so a later change
     of the default does not relabel it; a folder written when config.json held ``None`` (here at the grid's
-    former 0.5 log 8) loads in ``load_run`` at the target its checkpoint was trained with."""
+    former 0.5 log 4 under `axis`) loads in ``load_run`` at the target its checkpoint was trained with."""
+    import csv
     import json
     import math
 
     from ailo.checkpoint import load_state, save_state
     from ailo.demos import write_demos
     from ailo.stages.common import load_run, run_training
+    from ailo.stages.report import report
     from conftest import tiny_config
     from test_baselines import random_demos
 
@@ -491,6 +493,18 @@ def test_a_run_folder_records_the_applied_entropy_target_and_one_from_before_a_d
     t = load_run(tmp_path / "old")
     assert t.ppo.entropy_target == former and t.iteration == 2
     t.close()
+    # a report labels such a run with the target its checkpoint holds: it is apart from a run at 0.2, and a
+    # run at 0.2 whose config.json says None groups with the new one
+    run_training(tiny_config("gaifo", task="grid", mismatch="axis", iterations=2, seed=1), tmp_path / "same",
+                 demos=demos, show_progress=False, meta=meta)
+    conf = json.loads((tmp_path / "same" / "config.json").read_text())
+    conf["train"]["ppo"]["entropy_target"] = None
+    (tmp_path / "same" / "config.json").write_text(json.dumps(conf))
+    report([tmp_path / "new", tmp_path / "old", tmp_path / "same"], tmp_path / "report")
+    runs = list(csv.DictReader((tmp_path / "report" / "runs.csv").open()))
+    targets = {Path(r["folder"]).name: json.loads(r["settings"])["ppo.entropy-target"] for r in runs}
+    assert targets == {"new": "0.2", "same": "0.2", "old": json.dumps(former)}
+    assert len({r["row"] for r in runs}) == 2
     ck = tmp_path / "old" / "checkpoint"                                       # and a fingerprint of before
     state = load_state(ck, "trainer", kind="checkpoint")
     state["fingerprint"]["ppo.entropy-target"] = None

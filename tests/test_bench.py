@@ -533,3 +533,46 @@ def test_grid_probe_reads_success_coverage_and_right_moves_of_saved_grid_policie
     with pytest.raises(SystemExit) as e:                         # the command line: one line, exit 2
         grid_probe.main([str(tmp_path / "arm" / "hop"), "--out", str(tmp_path / "probe")])
     assert e.value.code == 2 and not (tmp_path / "probe").exists()
+
+
+def test_action_probe_measures_how_hard_a_saved_continuous_policy_pushes_against_the_centre_action(tmp_path):
+    """bench/action_probe.py: a squashed policy whose mean is 0 applies the bounds' centre, so it matches the
+    centre-action row step for step; one whose mean is far past a bound saturates every entry and falls
+    sooner on Hopper; the command line writes both files, and refuses a grid-world run in one line."""
+    import json
+
+    import action_probe
+    import torch
+
+    from ailo.nets import SquashedGaussianPolicy
+    from ailo.policy_io import save_policy
+
+    def run(name, bias, task="hopper", mismatch="heavy", obs_dim=11, act_dim=3):
+        folder = tmp_path / "arm" / name
+        pol = SquashedGaussianPolicy(obs_dim, act_dim, low=[-1.0] * act_dim, high=[1.0] * act_dim)
+        with torch.no_grad():
+            last = [m for m in pol.body if isinstance(m, torch.nn.Linear)][-1]
+            last.weight.zero_()
+            last.bias.fill_(bias)
+        pol.sync_numpy()
+        save_policy(folder / "policy", pol, None, {})
+        (folder / "config.json").write_text(json.dumps({"train": {"task": task, "mismatch": mismatch,
+                                                                   "algo": "bco", "seed": 0}}))
+        (folder / "metrics.json").write_text("{}")
+        return folder
+
+    still = action_probe.probe_run(run("still", 0.0), 2, seed=5)
+    centre = action_probe.probe_centre("hopper", "heavy", 2, seed=5)
+    assert still["abs_action"] < 1e-6 and still["saturated"] == 0.0
+    assert still["length"] == centre["length"] and abs(still["return"] - centre["return"]) < 1e-6
+    push = action_probe.probe_run(run("push", 10.0), 2, seed=5)
+    assert push["saturated"] == 1.0 and push["abs_action"] > 0.99 and push["length"] < centre["length"]
+    assert "| hopper | heavy | arm | bco | 0, 0 |" in action_probe.table([still, push])
+    action_probe.main([str(tmp_path / "arm" / "still"), "--episodes", "1", "--out", str(tmp_path / "probe")])
+    assert sorted(p.name for p in (tmp_path / "probe").iterdir()) == ["action_probe.csv", "action_probe.md"]
+    grid = run("grid", 0.0, task="grid", mismatch="none", obs_dim=10, act_dim=2)
+    with pytest.raises(ValueError, match="not continuous"):
+        action_probe.probe_run(grid, 1, seed=0)
+    with pytest.raises(SystemExit) as e:                         # the command line: one line, exit 2
+        action_probe.main([str(grid), "--out", str(tmp_path / "probe2")])
+    assert e.value.code == 2 and not (tmp_path / "probe2").exists()

@@ -22,7 +22,6 @@ and algorithm: mean ± sample std (ddof 1) over the runs. ``--out`` writes ``act
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import sys
 from pathlib import Path
@@ -30,6 +29,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from probe_io import cell, write_probe  # noqa: E402
 
 SATURATED = 0.9
 
@@ -108,17 +109,6 @@ def probe_centre(task: str, mismatch: str, n: int, seed: int) -> dict:
 COLUMNS = ("length", "return", "forward", "abs_action", "saturated")
 
 
-def _cell(values: list[float]) -> str:
-    """Mean ± sample std by the report's :func:`ailo.stages.report.stats` (NaN: not measured)."""
-    from ailo.stages.report import stats
-
-    mean, std, _ = stats([x if np.isfinite(x) else None for x in values])
-    if mean is None:
-        return ""
-    digits = 0 if abs(mean) >= 10 else 2
-    return f"{mean:.{digits}f}" + (f" ± {std:.{digits}f}" if std is not None else "")
-
-
 def table(rows: list[dict]) -> str:
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
@@ -128,7 +118,7 @@ def table(rows: list[dict]) -> str:
     for (task, mismatch, arm, algo), rs in groups.items():
         seeds = ", ".join(str(r["seed"]) for r in sorted(rs, key=lambda r: str(r["seed"])))
         lines.append(f"| {task} | {mismatch} | {arm} | {algo} | {seeds} | "
-                     + " | ".join(_cell([r[k] for r in rs]) for k in COLUMNS) + " |")
+                     + " | ".join(cell([r[k] for r in rs], digits=None) for k in COLUMNS) + " |")
     return "\n".join(lines)
 
 
@@ -154,14 +144,7 @@ def main(argv: list[str] | None = None) -> None:
           f"{args.seed + args.episodes - 1})\n\n" + table(rows) + "\n")
     print(md)
     if args.out is not None:
-        from ailo.checkpoint import atomic_files
-
-        with atomic_files(args.out) as tmp:        # both files land together, or neither
-            (tmp / "action_probe.md").write_text(md)
-            with open(tmp / "action_probe.csv", "w", newline="") as f:
-                w = csv.DictWriter(f, fieldnames=list(rows[0]))
-                w.writeheader()
-                w.writerows(rows)
+        write_probe(args.out, "action_probe", md, rows)
 
 
 if __name__ == "__main__":

@@ -27,7 +27,6 @@ Rows are grouped by the run's parent folder (one arm of a grid) and algorithm: m
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import sys
 from pathlib import Path
@@ -35,6 +34,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from probe_io import cell, write_probe  # noqa: E402
 
 #: indices of the moves E and N in ailo.gridworld.MOVES
 RIGHT_MOVES = (0, 1)
@@ -95,16 +96,6 @@ def probe_run(run: Path, episodes: int, seed: int) -> dict:
     return row
 
 
-def _cell(values: list[float]) -> str:
-    """Mean ± sample std by the report's :func:`ailo.stages.report.stats` (NaN: not measured)."""
-    from ailo.stages.report import stats
-
-    mean, std, _ = stats([x if np.isfinite(x) else None for x in values])
-    if mean is None:
-        return ""
-    return f"{mean:.2f}" + (f" ± {std:.2f}" if std is not None else "")
-
-
 def table(rows: list[dict]) -> str:
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
@@ -115,7 +106,7 @@ def table(rows: list[dict]) -> str:
     for (arm, algo), rs in groups.items():
         rs = sorted(rs, key=lambda r: r["seed"])
         lines.append(f"| {arm} | {algo} | {', '.join(str(r['seed']) for r in rs)} | "
-                     + " | ".join(_cell([r[k] for r in rs]) for k in
+                     + " | ".join(cell([r[k] for r in rs]) for k in
                                   ("success", "greedy", "length", "coverage", "still", "learner_right",
                                    "advisor_right"))
                      + " |")
@@ -139,14 +130,7 @@ def main(argv: list[str] | None = None) -> None:
           f"({args.episodes} episodes per run, action seed {args.seed})\n\n" + table(rows) + "\n")
     print(md)
     if args.out is not None:
-        from ailo.checkpoint import atomic_files
-
-        with atomic_files(args.out) as tmp:        # both files land together, or neither
-            (tmp / "grid_probe.md").write_text(md)
-            with open(tmp / "grid_probe.csv", "w", newline="") as f:
-                w = csv.DictWriter(f, fieldnames=list(rows[0]))
-                w.writeheader()
-                w.writerows(rows)
+        write_probe(args.out, "grid_probe", md, rows)
 
 
 if __name__ == "__main__":

@@ -99,11 +99,17 @@ def trained_entropy_target(fingerprint: dict, act_space) -> float:
     return default_entropy_target(act_space) if target is None else float(target)
 
 
-def checkpoint_entropy_target(checkpoint: str | Path, task: str, mismatch: str) -> float:
+def checkpoint_entropy_target(checkpoint: str | Path, task: str, mismatch: str) -> float | None:
     """:func:`trained_entropy_target` of the checkpoint in folder ``checkpoint`` of a run of ``task`` under
-    ``mismatch``, for a run folder whose ``config.json`` was written before it held the applied target.
-    Raises :class:`AiloError` where the checkpoint cannot be read."""
+    ``mismatch``, for a run folder whose ``config.json`` was written before it held the applied target; None
+    where the folder holds no checkpoint. The task's env is built only for a fingerprint that predates the
+    target too (its action space says what "none" meant). Raises :class:`AiloError` where the checkpoint
+    cannot be read."""
+    if not (Path(checkpoint) / "trainer.json").exists():
+        return None
     fingerprint = load_state(checkpoint, "trainer", kind="checkpoint").get("fingerprint") or {}
+    if fingerprint.get("ppo.entropy-target") is not None:
+        return trained_entropy_target(fingerprint, None)
     env = make_env(task, mismatch)
     try:
         return trained_entropy_target(fingerprint, env.action_space)

@@ -56,9 +56,10 @@ def load_run(folder: str | Path) -> Trainer:
     except (OSError, ValueError, KeyError, TypeError) as e:
         raise AiloError(f"{folder}/config.json is missing or not a run's ({str(e).splitlines()[0][:60]}): pass a "
                         f"run folder written by `ailo train`") from None
-    if cfg.ppo.entropy_target is None and (folder / "checkpoint" / "trainer.json").exists():
-        cfg = replace(cfg, ppo=replace(cfg.ppo, entropy_target=checkpoint_entropy_target(
-            folder / "checkpoint", cfg.task, cfg.mismatch)))
+    if cfg.ppo.entropy_target is None:
+        trained = checkpoint_entropy_target(folder / "checkpoint", cfg.task, cfg.mismatch)
+        if trained is not None:
+            cfg = replace(cfg, ppo=replace(cfg.ppo, entropy_target=trained))
     demos = load_demos(conf["demos"], task=cfg.task) if conf.get("demos") else None
     red = load_red(conf["red"]) if conf.get("red") and "red" in cls.requires else None
     trainer = Trainer(cfg, demos=demos, red=red)

@@ -156,14 +156,15 @@ def _read_run(folder: Path) -> dict:
         raise AiloError(f"{folder}/metrics.json lacks {missing[0]!r}: pass folders written by `ailo train`")
     conf = _config(folder)
     settings = _settings(conf)
-    if settings.get("ppo.entropy-target") == "null" and (folder / "checkpoint" / "trainer.json").exists():
+    if settings.get("ppo.entropy-target") == "null":
         # written before config.json held the applied target: label the run with the target it was trained
         # with, so it groups with the newer runs at that number (the checkpoint's fingerprint holds it)
         try:
-            settings["ppo.entropy-target"] = json.dumps(checkpoint_entropy_target(
-                folder / "checkpoint", metrics["task"], metrics["mismatch"]))
+            trained = checkpoint_entropy_target(folder / "checkpoint", metrics["task"], metrics["mismatch"])
         except AiloError:
-            pass                                      # an unreadable checkpoint: the run keeps its label
+            trained = None                            # an unreadable checkpoint: the run keeps its label
+        if trained is not None:
+            settings["ppo.entropy-target"] = json.dumps(trained)
     return {"folder": str(folder), "metrics": metrics, "rows": rows, "settings": settings,
             "versions": _versions(conf)}
 

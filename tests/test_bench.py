@@ -576,3 +576,40 @@ def test_action_probe_measures_how_hard_a_saved_continuous_policy_pushes_against
     with pytest.raises(SystemExit) as e:                         # the command line: one line, exit 2
         action_probe.main([str(grid), "--out", str(tmp_path / "probe2")])
     assert e.value.code == 2 and not (tmp_path / "probe2").exists()
+
+
+def test_curve_diff_finds_a_rerun_identical_but_for_the_clock_and_names_a_column_that_differs(tmp_path, capsys):
+    import csv
+
+    import curve_diff
+
+    cols = ["iteration", "env_steps", "policy_loss", "wall_time", "eval_return", "eval_length"]
+
+    def curve(name, rows):
+        path = tmp_path / name
+        with path.open("w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(cols)
+            w.writerows(rows)
+        return path
+
+    committed = curve("committed.csv", [[1, 10, 0.5, 1.0, "", ""], [2, 20, 0.25, 2.0, 100.5, 40],
+                                        [3, 30, 0.125, 3.0, "", ""], [4, 40, 0.0625, 4.0, 200.25, 80]])
+    # a rerun stopped after iteration 2, on a slower clock: identical
+    rerun = curve("rerun.csv", [[1, 10, 0.5, 9.0, "", ""], [2, 20, 0.25, 18.0, 100.5, 40]])
+    assert curve_diff.main([str(rerun), str(committed)]) == 0
+    out = capsys.readouterr().out
+    assert "iteration 2: identical in all 5 columns" in out and "1 of 1 shared" in out
+    # one digit of one number differs: named
+    drift = curve("drift.csv", [[2, 20, 0.25, 2.0, 100.50000001, 40], [4, 40, 0.0625, 4.0, 200.25, 80]])
+    assert curve_diff.main([str(drift), str(committed)]) == 1
+    out = capsys.readouterr().out
+    assert "iteration 2: 1 of 5 columns differ: eval_return" in out and "iteration 4: identical" in out
+    # bad input: one line each, exit 2
+    early = curve("early.csv", [[1, 10, 0.5, 1.0, "", ""]])
+    (tmp_path / "notcurve.csv").write_text("a,b\n1,2\n")
+    for bad in ([str(early), str(committed)], [str(tmp_path / "missing.csv"), str(committed)],
+                [str(tmp_path / "notcurve.csv"), str(committed)]):
+        assert curve_diff.main(bad) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and err.startswith("error:")

@@ -613,3 +613,42 @@ def test_curve_diff_finds_a_rerun_identical_but_for_the_clock_and_names_a_column
         assert curve_diff.main(bad) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and err.startswith("error:")
+
+
+def test_screen_table_joins_an_arm_from_two_reports_and_refuses_a_source_that_matches_nothing(tmp_path, capsys):
+    import csv
+
+    import screen_table
+
+    cols = ["row", "mismatch", "seed", "final_normalized", "last5_normalized", "final_return", "final_forward",
+            "final_length"]
+
+    def report(name, rows):
+        path = tmp_path / name
+        with path.open("w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(cols)
+            w.writerows(rows)
+        return path
+
+    old = report("old.csv", [["i2l (t=-6)", "heavy:2", 100, 0.8, 0.7, 2700, 1700, 1000],
+                             ["i2l (t=-6)", "heavy:2", 101, 0.3, 0.3, 1000, 10, 1000],
+                             ["i2l (t=-6)", "heavy:2", 102, 0.9, 0.9, 3000, 2000, 1000],   # not named: left out
+                             ["i2l (t=-6)", "drag:2", 100, 0.1, 0.1, 300, 0, 100]])
+    new = report("new.csv", [["i2l (lr=1)", "heavy:2", 102, 0.4, 0.5, 1300, 300, 1000],
+                             ["i2l (lr=3)", "heavy:2", 100, 0.6, 0.6, 2000, 1000, 1000]])
+    arms = [f"default={old}@i2l (t=-6)@heavy:2@100,101", f"default={new}@i2l (lr=1)@heavy:2",
+            f"lr 3={new}@i2l (lr=3)@heavy:2"]
+    assert screen_table.main([a for spec in arms for a in ("--arm", spec)]) == 0
+    out = capsys.readouterr().out.splitlines()
+    # seeds 100-101 from the old report, 102 from the new, in seed order; mean 0.5, sample std 0.265
+    assert out[2] == ("| default | 100 / 101 / 102 | 0.800 / 0.300 / 0.400 | 0.500 ± 0.265 | 0.700 / 0.300 / 0.500 "
+                      "(0.500) | 2,700 / 1,000 / 1,300 | 1,700 / 10 / 300 | 1,000 / 1,000 / 1,000 |")
+    assert out[3].startswith("| lr 3 | 100 | 0.600 | 0.600 ± - |")
+    for bad in ([f"default={old}@i2l (t=-6)@heavy:2@100,103"],            # seed 103 is not there
+                [f"default={old}@i2l@heavy:2"],                              # no such row label
+                [f"default={old}@i2l (t=-6)@heavy:2", f"default={new}@i2l (lr=1)@heavy:2"],   # 102 twice
+                [f"default={old}"], [f"default={tmp_path / 'none.csv'}@i2l@heavy:2"]):
+        assert screen_table.main([a for spec in bad for a in ("--arm", spec)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and err.startswith("error:")

@@ -1,0 +1,109 @@
+"""A screen's reading table from committed runs.csv files, for arms whose runs sit in more than one report.
+
+A screen may reuse a committed arm (checked with ``bench/curve_diff.py``) and run only the rest, so its
+default arm's seeds live in two reports. Each ``--arm`` names an arm and one source of its runs:
+``NAME=RUNS_CSV@ROW LABEL@MISMATCH[@SEEDS]`` (the row label as the report writes it, e.g.
+``i2l (ppo.entropy-target=-6.0)``; SEEDS comma-separated, all when left out). Sources with the same NAME
+join into one arm. One table row per arm, in the order first named: the seeds, each seed's final
+normalized return, their mean ± sample std (ddof 1), each seed's last-5 mean and the arm's mean of them,
+and each seed's final absolute return, forward part and episode length.
+
+    python bench/screen_table.py \\
+        --arm "default=results/hopper_ent6_i2l_rl/runs.csv@i2l (ppo.entropy-target=-6.0)@heavy:2@100,101" \\
+        --arm "default=results/hopper_i2l_critic_lr/runs.csv@i2l (critic-lr=0.0001)@heavy:2" \\
+        --arm "critic-lr 3e-4=results/hopper_i2l_critic_lr/runs.csv@i2l (critic-lr=0.0003)@heavy:2"
+
+Bad input (a file that is not a report's runs.csv, a source that matches no run, one seed twice in an arm)
+is refused in one line with exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import statistics
+import sys
+from pathlib import Path
+
+COLUMNS = ("row", "mismatch", "seed", "final_normalized", "last5_normalized", "final_return", "final_forward",
+           "final_length")
+
+
+def _source(spec: str) -> tuple[str, Path, str, str, set[str] | None]:
+    name, sep, rest = spec.partition("=")
+    parts = rest.split("@")
+    if not sep or not name or len(parts) not in (3, 4) or not all(parts[:3]):
+        raise SystemExit(f"error: --arm {spec!r} is not NAME=RUNS_CSV@ROW LABEL@MISMATCH[@SEEDS]: "
+                         f"e.g. 'default=results/x/runs.csv@gaifo@heavy:2@100,101'")
+    seeds = {s.strip() for s in parts[3].split(",")} if len(parts) == 4 else None
+    return name, Path(parts[0]), parts[1], parts[2], seeds
+
+
+def _rows(path: Path) -> list[dict]:
+    try:
+        with path.open(newline="") as f:
+            reader = csv.DictReader(f)
+            rows = list(reader)
+    except (OSError, UnicodeDecodeError, csv.Error) as e:
+        raise SystemExit(f"error: cannot read {path} ({type(e).__name__}): pass a report's runs.csv") from None
+    missing = [c for c in COLUMNS if c not in (reader.fieldnames or [])]
+    if missing:
+        raise SystemExit(f"error: {path} lacks {', '.join(missing)}: pass a report's runs.csv (ailo report)")
+    return rows
+
+
+def arms(specs: list[str]) -> dict[str, list[dict]]:
+    """``{arm name: its runs.csv rows, sorted by seed}`` from ``--arm`` specs."""
+    out: dict[str, list[dict]] = {}
+    for spec in specs:
+        name, path, label, mismatch, seeds = _source(spec)
+        got = [r for r in _rows(path) if r["row"] == label and r["mismatch"] == mismatch
+               and (seeds is None or r["seed"] in seeds)]
+        if not got or (seeds is not None and len({r["seed"] for r in got}) < len(seeds)):
+            raise SystemExit(f"error: {path} has no run {label!r} under {mismatch}"
+                             + (f" for every seed of {','.join(sorted(seeds))}" if seeds else "")
+                             + ": check the row label and mismatch against its runs.csv")
+        rows = out.setdefault(name, [])
+        twice = {r["seed"] for r in rows} & {r["seed"] for r in got}
+        if twice:
+            raise SystemExit(f"error: arm {name!r} has seed {min(twice)} from two sources: name the seeds each "
+                             f"source gives (@SEEDS)")
+        rows.extend(got)
+        rows.sort(key=lambda r: int(r["seed"]))
+    return out
+
+
+def table(groups: dict[str, list[dict]]) -> str:
+    head = ("| arm | seeds | final | mean ± std | last 5 (mean) | return | forward | episode length |\n"
+            "|---|---|---|---|---|---|---|---|")
+    lines = [head]
+    for name, rows in groups.items():
+        final = [float(r["final_normalized"]) for r in rows]
+        last5 = [float(r["last5_normalized"]) for r in rows]
+
+        def each(col: str, digits: int) -> str:
+            return " / ".join(f"{float(r[col]):,.{digits}f}" for r in rows)
+
+        std = f"{statistics.stdev(final):.3f}" if len(final) > 1 else "-"
+        lines.append(f"| {name} | {' / '.join(r['seed'] for r in rows)} | {each('final_normalized', 3)} | "
+                     f"{statistics.mean(final):.3f} ± {std} | {each('last5_normalized', 3)} "
+                     f"({statistics.mean(last5):.3f}) | {each('final_return', 0)} | {each('final_forward', 0)} | "
+                     f"{each('final_length', 0)} |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--arm", action="append", required=True, help="NAME=RUNS_CSV@ROW LABEL@MISMATCH[@SEEDS]")
+    args = p.parse_args(argv)
+    try:
+        groups = arms(args.arm)
+    except SystemExit as e:
+        print(e, file=sys.stderr)
+        return 2
+    print(table(groups))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

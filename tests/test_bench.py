@@ -578,20 +578,24 @@ def test_action_probe_measures_how_hard_a_saved_continuous_policy_pushes_against
     assert e.value.code == 2 and not (tmp_path / "probe2").exists()
 
 
-def test_curve_diff_finds_a_rerun_identical_but_for_the_clock_and_names_a_column_that_differs(tmp_path, capsys):
+def _write_csv(path, cols, rows):
+    """A CSV file with header ``cols``; returns its path."""
     import csv
 
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(cols)
+        w.writerows(rows)
+    return path
+
+
+def test_curve_diff_finds_a_rerun_identical_but_for_the_clock_and_names_a_column_that_differs(tmp_path, capsys):
     import curve_diff
 
     cols = ["iteration", "env_steps", "policy_loss", "wall_time", "eval_return", "eval_length"]
 
     def curve(name, rows):
-        path = tmp_path / name
-        with path.open("w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow(cols)
-            w.writerows(rows)
-        return path
+        return _write_csv(tmp_path / name, cols, rows)
 
     committed = curve("committed.csv", [[1, 10, 0.5, 1.0, "", ""], [2, 20, 0.25, 2.0, 100.5, 40],
                                         [3, 30, 0.125, 3.0, "", ""], [4, 40, 0.0625, 4.0, 200.25, 80]])
@@ -616,20 +620,13 @@ def test_curve_diff_finds_a_rerun_identical_but_for_the_clock_and_names_a_column
 
 
 def test_screen_table_joins_an_arm_from_two_reports_and_refuses_a_source_that_matches_nothing(tmp_path, capsys):
-    import csv
-
     import screen_table
 
     cols = ["row", "mismatch", "seed", "final_normalized", "last5_normalized", "final_return", "final_forward",
             "final_length"]
 
     def report(name, rows):
-        path = tmp_path / name
-        with path.open("w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow(cols)
-            w.writerows(rows)
-        return path
+        return _write_csv(tmp_path / name, cols, rows)
 
     old = report("old.csv", [["i2l (t=-6)", "heavy:2", 100, 0.8, 0.7, 2700, 1700, 1000],
                              ["i2l (t=-6)", "heavy:2", 101, 0.3, 0.3, 1000, 10, 1000],

@@ -20,8 +20,6 @@ is refused in one line with exit status 2.
 from __future__ import annotations
 
 import argparse
-import csv
-import statistics
 import sys
 from pathlib import Path
 
@@ -40,13 +38,14 @@ def _source(spec: str) -> tuple[str, Path, str, str, set[str] | None]:
 
 
 def _rows(path: Path) -> list[dict]:
+    from ailo.errors import AiloError
+    from ailo.stages.report import read_report_csv
+
     try:
-        with path.open(newline="") as f:
-            reader = csv.DictReader(f)
-            rows = list(reader)
-    except (OSError, UnicodeDecodeError, csv.Error) as e:
-        raise SystemExit(f"error: cannot read {path} ({type(e).__name__}): pass a report's runs.csv") from None
-    missing = [c for c in COLUMNS if c not in (reader.fieldnames or [])]
+        rows = read_report_csv(path)
+    except AiloError as e:
+        raise SystemExit(f"error: {e}") from None
+    missing = [c for c in COLUMNS if rows and c not in rows[0]]
     if missing:
         raise SystemExit(f"error: {path} lacks {', '.join(missing)}: pass a report's runs.csv (ailo report)")
     return rows
@@ -74,6 +73,8 @@ def arms(specs: list[str]) -> dict[str, list[dict]]:
 
 
 def table(groups: dict[str, list[dict]]) -> str:
+    from ailo.stages.report import stats
+
     head = ("| arm | seeds | final | mean ± std | last 5 (mean) | return | forward | episode length |\n"
             "|---|---|---|---|---|---|---|---|")
     lines = [head]
@@ -84,10 +85,10 @@ def table(groups: dict[str, list[dict]]) -> str:
         def each(col: str, digits: int) -> str:
             return " / ".join(f"{float(r[col]):,.{digits}f}" for r in rows)
 
-        std = f"{statistics.stdev(final):.3f}" if len(final) > 1 else "-"
+        mean, std, _ = stats(final)
         lines.append(f"| {name} | {' / '.join(r['seed'] for r in rows)} | {each('final_normalized', 3)} | "
-                     f"{statistics.mean(final):.3f} ± {std} | {each('last5_normalized', 3)} "
-                     f"({statistics.mean(last5):.3f}) | {each('final_return', 0)} | {each('final_forward', 0)} | "
+                     f"{mean:.3f} ± {'-' if std is None else f'{std:.3f}'} | {each('last5_normalized', 3)} "
+                     f"({stats(last5)[0]:.3f}) | {each('final_return', 0)} | {each('final_forward', 0)} | "
                      f"{each('final_length', 0)} |")
     return "\n".join(lines)
 

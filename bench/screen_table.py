@@ -13,7 +13,8 @@ and each seed's final absolute return, forward part and episode length.
         --arm "default=results/hopper_i2l_critic_lr/runs.csv@i2l (critic-lr=0.0001)@heavy:2" \\
         --arm "critic-lr 3e-4=results/hopper_i2l_critic_lr/runs.csv@i2l (critic-lr=0.0003)@heavy:2"
 
-Bad input (a file that is not a report's runs.csv, a source that matches no run, one seed twice in an arm)
+Bad input (a file that is not a report's runs.csv, a source that matches no run, one seed twice in an arm or in
+one source)
 is refused in one line with exit status 2.
 """
 
@@ -62,6 +63,10 @@ def arms(specs: list[str]) -> dict[str, list[dict]]:
             raise SystemExit(f"error: {path} has no run {label!r} under {mismatch}"
                              + (f" for every seed of {','.join(sorted(seeds))}" if seeds else "")
                              + ": check the row label and mismatch against its runs.csv")
+        repeated = sorted({r["seed"] for r in got if sum(g["seed"] == r["seed"] for g in got) > 1})
+        if repeated:
+            raise SystemExit(f"error: {path} has run {label!r} under {mismatch} twice for seed {repeated[0]}: "
+                             f"pass a report that holds each run once")
         rows = out.setdefault(name, [])
         twice = {r["seed"] for r in rows} & {r["seed"] for r in got}
         if twice:

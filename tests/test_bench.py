@@ -645,7 +645,9 @@ def test_screen_table_joins_an_arm_from_two_reports_and_refuses_a_source_that_ma
     for bad in ([f"default={old}@i2l (t=-6)@heavy:2@100,103"],            # seed 103 is not there
                 [f"default={old}@i2l@heavy:2"],                              # no such row label
                 [f"default={old}@i2l (t=-6)@heavy:2", f"default={new}@i2l (lr=1)@heavy:2"],   # 102 twice
-                [f"default={old}"], [f"default={tmp_path / 'none.csv'}@i2l@heavy:2"]):
+                [f"default={old}"], [f"default={tmp_path / 'none.csv'}@i2l@heavy:2"],
+                [f"default={report('dup.csv', [['i2l (lr=1)', 'heavy:2', 102, 0.4, 0.5, 1300, 300, 1000]] * 2)}"
+                 f"@i2l (lr=1)@heavy:2"]):                                   # one report, one run twice
         assert screen_table.main([a for spec in bad for a in ("--arm", spec)]) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and err.startswith("error:")

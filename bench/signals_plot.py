@@ -6,6 +6,10 @@ say what the columns mean), one line per run; ``--log`` puts a column on a log s
 
     python bench/signals_plot.py results/humanoid --columns eval_normalized train_length alpha \\
         --log alpha --out results/humanoid/signals_drag.png --mismatch drag:2
+
+``--table`` also prints, as Markdown, each column's last value per run, as mean ± sample std (ddof 1) over
+the seeds of each report row and mismatch, with the seed count: the numbers behind the panels' right ends.
+A row whose curves log none of the columns is left out.
 """
 
 from __future__ import annotations
@@ -24,6 +28,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--log", nargs="*", default=[], help="columns to draw on a log scale")
     ap.add_argument("--mismatch", help="only the runs of this mismatch (as runs.csv spells it, e.g. drag:2)")
     ap.add_argument("--out", type=Path, required=True, help="the figure (.png)")
+    ap.add_argument("--table", action="store_true",
+                    help="also print each column's last value per run as a Markdown table (mean ± std over seeds)")
     args = ap.parse_args(argv)
     from ailo.errors import AiloError
     from ailo.stages.report import curve_series, read_report_csv, report_curves
@@ -75,6 +81,28 @@ def main(argv: list[str] | None = None) -> None:
     fig.savefig(tmp, dpi=110)
     tmp.replace(args.out)
     print(f"wrote {args.out} ({len(curves)} runs x {len(args.columns)} columns)")
+    if args.table:
+        print(last_value_table(curves, rows, args.columns))
+
+
+def last_value_table(curves: list[tuple[dict, Path]], rows: list[list[dict]], columns: list[str]) -> str:
+    """Markdown: per (report row, mismatch), each column's last set value per run, mean ± std over the runs."""
+    from ailo.stages.report import curve_series, stats
+
+    groups: dict[tuple[str, str], list[list[dict]]] = {}
+    for (r, _), curve in zip(curves, rows):
+        groups.setdefault((r["row"], r["mismatch"]), []).append(curve)
+    lines = ["| row | mismatch | " + " | ".join(f"{c} (last)" for c in columns) + " |",
+             "|---|---|" + "---|" * len(columns)]
+    for (row, mismatch), runs in groups.items():
+        cells = []
+        for col in columns:
+            last = [float(ys[-1]) if len(ys) else None for ys in (curve_series(c, col)[1] for c in runs)]
+            mean, std, n = stats(last)
+            cells.append("-" if mean is None else f"{mean:.3g} ± {'-' if std is None else f'{std:.2g}'} (n={n})")
+        if any(c != "-" for c in cells):          # a row that logs none of the columns is left out
+            lines.append(f"| {row} | {mismatch} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

@@ -194,7 +194,7 @@ def test_stability_counts_late_falls_below_the_best_so_far_and_averages_late_tra
     assert got["late_train"] == pytest.approx((0.3 + 0.7) / 2)  # the nan (no episode ended) left out
 
 
-def test_signals_plot_draws_the_chosen_columns_of_a_report_and_refuses_a_column_the_curves_lack(tmp_path):
+def test_signals_plot_draws_the_chosen_columns_of_a_report_and_refuses_a_column_the_curves_lack(tmp_path, capsys):
     import csv
 
     import signals_plot
@@ -219,6 +219,20 @@ def test_signals_plot_draws_the_chosen_columns_of_a_report_and_refuses_a_column_
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     signals_plot.main([str(folder), "--columns", "advisor_action_gap", "--out", str(tmp_path / "adv.png")])
     assert (tmp_path / "adv.png").is_file()
+    capsys.readouterr()
+    signals_plot.main([str(folder), "--columns", "alpha", "advisor_action_gap", "--out", str(out), "--table"])
+    table = capsys.readouterr().out
+    # gaifo's alpha: its last set value is 0.5 (the nan row is skipped); it logs no advisor_action_gap
+    assert "| gaifo | drag:2 | 0.5 ± - (n=1) | - |" in table
+    assert "| ailo | drag:2 | 1 ± - (n=1) | 0.3 ± - (n=1) |" in table
+    seed2 = dict(run, seed=1)
+    with (folder / "runs.csv").open("a", newline="") as fh:
+        csv.DictWriter(fh, list(run)).writerow(seed2)
+    (folder / "curves" / curve_file(seed2)).write_text("env_steps,alpha,eval_normalized\n100,0.7,0.3\n")
+    signals_plot.main([str(folder), "--columns", "alpha", "--out", str(out), "--table"])
+    assert "| gaifo | drag:2 | 0.6 ± 0.14 (n=2) |" in capsys.readouterr().out    # mean of 0.5 and 0.7, ddof 1
+    signals_plot.main([str(folder), "--columns", "advisor_action_gap", "--out", str(out), "--table"])
+    assert "gaifo" not in capsys.readouterr().out.split("columns)")[1]        # no advisor column: no gaifo row
     for bad in (["--columns", "nope"], ["--columns", "alpha", "--mismatch", "light:0.5"],
                 ["--columns", "alpha", "--log", "eval_normalized"]):
         with pytest.raises(SystemExit) as e:

@@ -4,18 +4,24 @@ A screen may reuse a committed arm (checked with ``bench/curve_diff.py``) and ru
 default arm's seeds live in two reports. Each ``--arm`` names an arm and one source of its runs:
 ``NAME=RUNS_CSV@ROW LABEL@MISMATCH[@SEEDS]`` (the row label as the report writes it, e.g.
 ``i2l (ppo.entropy-target=-6.0)``; SEEDS comma-separated, all when left out). Sources with the same NAME
-join into one arm. One table row per arm, in the order first named: the seeds, each seed's final
-normalized return, their mean ± sample std (ddof 1), each seed's last-5 mean and the arm's mean of them,
-and each seed's final absolute return, forward part and episode length.
+join into one arm; a run is one (mismatch, seed), so an arm may hold the same seed under several mismatches.
+One table row per arm, in the order first named: the seeds, each seed's final normalized return, their mean ±
+sample std (ddof 1), each seed's last-5 mean and the arm's mean of them, and each seed's final absolute return,
+forward part and episode length. An arm whose runs span several mismatches gets one such row per mismatch
+(``NAME @ MISMATCH``) and then a pooled row (``NAME, pooled``: the mean ± std of the final and the mean of the
+last-5 over all its runs).
 
     python bench/screen_table.py \\
         --arm "default=results/hopper_ent6_i2l_rl/runs.csv@i2l (ppo.entropy-target=-6.0)@heavy:2@100,101" \\
         --arm "default=results/hopper_i2l_critic_lr/runs.csv@i2l (critic-lr=0.0001)@heavy:2" \\
         --arm "critic-lr 3e-4=results/hopper_i2l_critic_lr/runs.csv@i2l (critic-lr=0.0003)@heavy:2"
 
-Bad input (a file that is not a report's runs.csv, a source that matches no run, one seed twice in an arm or in
-one source)
-is refused in one line with exit status 2.
+    python bench/screen_table.py \\
+        --arm "default=results/hopper_advisor_temp/grid/runs.csv@bco@heavy:2" \\
+        --arm "default=results/hopper_advisor_temp/grid/runs.csv@bco@drag:2"
+
+Bad input (a file that is not a report's runs.csv, a source that matches no run, one run, i.e. one mismatch and
+seed, twice in an arm or in one source) is refused in one line with exit status 2.
 """
 
 from __future__ import annotations
@@ -53,8 +59,9 @@ def _rows(path: Path) -> list[dict]:
 
 
 def arms(specs: list[str]) -> dict[str, list[dict]]:
-    """``{arm name: its runs.csv rows, sorted by seed}`` from ``--arm`` specs."""
+    """``{arm name: its runs.csv rows}`` from ``--arm`` specs, by mismatch (in the order first named), then seed."""
     out: dict[str, list[dict]] = {}
+    order: dict[str, int] = {}
     for spec in specs:
         name, path, label, mismatch, seeds = _source(spec)
         got = [r for r in _rows(path) if r["row"] == label and r["mismatch"] == mismatch
@@ -68,12 +75,13 @@ def arms(specs: list[str]) -> dict[str, list[dict]]:
             raise SystemExit(f"error: {path} has run {label!r} under {mismatch} twice for seed {repeated[0]}: "
                              f"pass a report that holds each run once")
         rows = out.setdefault(name, [])
-        twice = {r["seed"] for r in rows} & {r["seed"] for r in got}
+        twice = {(r["mismatch"], r["seed"]) for r in rows} & {(r["mismatch"], r["seed"]) for r in got}
         if twice:
-            raise SystemExit(f"error: arm {name!r} has seed {min(twice)} from two sources: name the seeds each "
-                             f"source gives (@SEEDS)")
+            raise SystemExit(f"error: arm {name!r} has seed {min(twice)[1]} under {mismatch} from two sources: name "
+                             f"the seeds each source gives (@SEEDS)")
+        order.setdefault(mismatch, len(order))
         rows.extend(got)
-        rows.sort(key=lambda r: int(r["seed"]))
+        rows.sort(key=lambda r: (order[r["mismatch"]], int(r["seed"])))
     return out
 
 
@@ -83,18 +91,28 @@ def table(groups: dict[str, list[dict]]) -> str:
     head = ("| arm | seeds | final | mean ± std | last 5 (mean) | return | forward | episode length |\n"
             "|---|---|---|---|---|---|---|---|")
     lines = [head]
+
+    def summary(rows: list[dict]) -> tuple[str, str]:
+        mean, std, _ = stats([float(r["final_normalized"]) for r in rows])
+        last5 = stats([float(r["last5_normalized"]) for r in rows])[0]
+        return f"{mean:.3f} ± {'-' if std is None else f'{std:.3f}'}", f"{last5:.3f}"
+
     for name, rows in groups.items():
-        final = [float(r["final_normalized"]) for r in rows]
-        last5 = [float(r["last5_normalized"]) for r in rows]
+        mismatches = list(dict.fromkeys(r["mismatch"] for r in rows))
+        for mismatch in mismatches:
+            runs = [r for r in rows if r["mismatch"] == mismatch]
 
-        def each(col: str, digits: int) -> str:
-            return " / ".join(f"{float(r[col]):,.{digits}f}" for r in rows)
+            def each(col: str, digits: int) -> str:
+                return " / ".join(f"{float(r[col]):,.{digits}f}" for r in runs)
 
-        mean, std, _ = stats(final)
-        lines.append(f"| {name} | {' / '.join(r['seed'] for r in rows)} | {each('final_normalized', 3)} | "
-                     f"{mean:.3f} ± {'-' if std is None else f'{std:.3f}'} | {each('last5_normalized', 3)} "
-                     f"({stats(last5)[0]:.3f}) | {each('final_return', 0)} | {each('final_forward', 0)} | "
-                     f"{each('final_length', 0)} |")
+            final, last5 = summary(runs)
+            label = name if len(mismatches) == 1 else f"{name} @ {mismatch}"
+            lines.append(f"| {label} | {' / '.join(r['seed'] for r in runs)} | {each('final_normalized', 3)} | "
+                         f"{final} | {each('last5_normalized', 3)} ({last5}) | {each('final_return', 0)} | "
+                         f"{each('final_forward', 0)} | {each('final_length', 0)} |")
+        if len(mismatches) > 1:
+            final, last5 = summary(rows)
+            lines.append(f"| {name}, pooled | {len(rows)} runs | | {final} | ({last5}) | | | |")
     return "\n".join(lines)
 
 

@@ -665,3 +665,27 @@ def test_screen_table_joins_an_arm_from_two_reports_and_refuses_a_source_that_ma
         assert screen_table.main([a for spec in bad for a in ("--arm", spec)]) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and err.startswith("error:")
+
+
+def test_screen_table_pools_one_seed_across_mismatches_and_refuses_a_run_twice(tmp_path, capsys):
+    import screen_table
+
+    cols = ["row", "mismatch", "seed", "final_normalized", "last5_normalized", "final_return", "final_forward",
+            "final_length"]
+    grid = _write_csv(tmp_path / "grid.csv", cols, [["bco", "heavy:2", 0, 0.1, 0.2, 400, 10, 90],
+                                                   ["bco", "heavy:2", 1, 0.3, 0.2, 900, 20, 200],
+                                                   ["bco", "drag:2", 0, 0.5, 0.5, 1600, 30, 300],
+                                                   ["bco", "drag:2", 1, 0.7, 0.8, 2200, 40, 400]])
+    arms = [f"default={grid}@bco@heavy:2", f"default={grid}@bco@drag:2"]
+    assert screen_table.main([a for spec in arms for a in ("--arm", spec)]) == 0
+    out = capsys.readouterr().out.splitlines()
+    # one row per mismatch (seeds 0 and 1 in each), then the four runs pooled: mean 0.4, sample std 0.258
+    assert out[2] == ("| default @ heavy:2 | 0 / 1 | 0.100 / 0.300 | 0.200 ± 0.141 | 0.200 / 0.200 (0.200) | "
+                      "400 / 900 | 10 / 20 | 90 / 200 |")
+    assert out[3].startswith("| default @ drag:2 | 0 / 1 | 0.500 / 0.700 | 0.600 ± 0.141 |")
+    assert out[4] == "| default, pooled | 4 runs | | 0.400 ± 0.258 | (0.425) | | | |"
+    assert len(out) == 5
+    # the same mismatch and seed from two sources is refused; the same seed under another mismatch was not
+    assert screen_table.main(["--arm", f"default={grid}@bco@heavy:2", "--arm", f"default={grid}@bco@heavy:2@1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "seed 1 under heavy:2 from two sources" in err

@@ -97,19 +97,18 @@ def table(groups: dict[str, list[dict]]) -> str:
         last5 = stats([float(r["last5_normalized"]) for r in rows])[0]
         return f"{mean:.3f} ± {'-' if std is None else f'{std:.3f}'}", f"{last5:.3f}"
 
+    def each(runs: list[dict], col: str, digits: int) -> str:
+        return " / ".join(f"{float(r[col]):,.{digits}f}" for r in runs)
+
     for name, rows in groups.items():
         mismatches = list(dict.fromkeys(r["mismatch"] for r in rows))
         for mismatch in mismatches:
             runs = [r for r in rows if r["mismatch"] == mismatch]
-
-            def each(col: str, digits: int) -> str:
-                return " / ".join(f"{float(r[col]):,.{digits}f}" for r in runs)
-
             final, last5 = summary(runs)
             label = name if len(mismatches) == 1 else f"{name} @ {mismatch}"
-            lines.append(f"| {label} | {' / '.join(r['seed'] for r in runs)} | {each('final_normalized', 3)} | "
-                         f"{final} | {each('last5_normalized', 3)} ({last5}) | {each('final_return', 0)} | "
-                         f"{each('final_forward', 0)} | {each('final_length', 0)} |")
+            lines.append(f"| {label} | {' / '.join(r['seed'] for r in runs)} | {each(runs, 'final_normalized', 3)} | "
+                         f"{final} | {each(runs, 'last5_normalized', 3)} ({last5}) | {each(runs, 'final_return', 0)} | "
+                         f"{each(runs, 'final_forward', 0)} | {each(runs, 'final_length', 0)} |")
         if len(mismatches) > 1:
             final, last5 = summary(rows)
             lines.append(f"| {name}, pooled | {len(rows)} runs | | {final} | ({last5}) | | | |")

@@ -65,8 +65,9 @@ def main(root: Path) -> None:
 
     out = ["Command: `python bench/compute_table.py results > results/compute.md`. Wall times are the runs' own "
            "(`wall_time` of each curve's last row), one run per core on this project's 2-core machine, usually "
-           "beside a second run (from 2026-12-24 ~15:30 UTC a machine of another CPU kind, 1.5-3x faster a run: "
-           "`hopper_gaifo_hidden`, `hopper_rl_gae`, `hopper_own_knobs` and `pipeline_default/restart_cpu`); some ran beside a pipeline or a test suite too, or were paused for a "
+           "beside a second run, not always the same machine (from 2026-12-24 ~15:30 UTC runs were made on another "
+           "CPU kind, 1.5-3x faster a run, and those folders' COMMAND.md say so); some ran beside a "
+           "pipeline or a test suite too, or were paused for a "
            "throughput measurement (the medians below are robust to those few). A run held by several folders "
            "(a table that reuses another's runs) is counted once, under the first of them in name order.", "",
            "| grid | task | algorithm | runs | env steps | wall time, total | minutes per 1M steps (median) |",

@@ -6,6 +6,7 @@ import os
 import secrets
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import tempfile
@@ -30,11 +31,15 @@ def cluster():
     (tmp / "token").write_text(secrets.token_hex(32) + "\n")     # Ray's token authentication, as on a real cluster
     env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT),
            "RAY_USAGE_STATS_ENABLED": "0", "RAY_AUTH_TOKEN_PATH": str(tmp / "token")}
+    # a port free now rather than a fixed one, so a cluster left behind by a killed run cannot take it
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
     start = subprocess.run([str(ray_exe), "start", "--head", "--num-cpus", "2", "--include-dashboard=false",
-                            "--temp-dir", str(tmp / "r"), "--port", "6391"], env=env, capture_output=True, text=True,
-                           timeout=120)
+                            "--temp-dir", str(tmp / "r"), "--port", str(port)], env=env, capture_output=True,
+                           text=True, timeout=120)
     assert start.returncode == 0, start.stderr[-2000:]
-    yield "127.0.0.1:6391", env
+    yield f"127.0.0.1:{port}", env
     subprocess.run([str(ray_exe), "stop", "--force"], env=env, capture_output=True, timeout=120)
     shutil.rmtree(tmp, ignore_errors=True)
 

@@ -102,12 +102,17 @@ def trained_entropy_target(fingerprint: dict, act_space) -> float:
 def checkpoint_entropy_target(checkpoint: str | Path, task: str, mismatch: str) -> float | None:
     """:func:`trained_entropy_target` of the checkpoint in folder ``checkpoint`` of a run of ``task`` under
     ``mismatch``, for a run folder whose ``config.json`` was written before it held the applied target; None
-    where the folder holds no checkpoint. The task's env is built only for a fingerprint that predates the
-    target too (its action space says what "none" meant). Raises :class:`AiloError` where the checkpoint
-    cannot be read."""
+    where the folder holds no checkpoint. Raises :class:`AiloError` where the checkpoint cannot be read."""
     if not (Path(checkpoint) / "trainer.json").exists():
         return None
-    fingerprint = load_state(checkpoint, "trainer", kind="checkpoint").get("fingerprint") or {}
+    return state_entropy_target(load_state(checkpoint, "trainer", kind="checkpoint"), task, mismatch)
+
+
+def state_entropy_target(state: dict, task: str, mismatch: str) -> float:
+    """:func:`trained_entropy_target` of a loaded checkpoint ``state`` (:meth:`Trainer.state_dict`) of a run of
+    ``task`` under ``mismatch``. The task's env is built only for a fingerprint that predates the target too
+    (its action space says what "none" meant)."""
+    fingerprint = state.get("fingerprint") or {}
     if fingerprint.get("ppo.entropy-target") is not None:
         return trained_entropy_target(fingerprint, None)
     env = make_env(task, mismatch)

@@ -438,6 +438,7 @@ def test_load_run_reads_a_run_folder_written_before_a_setting_existed(tmp_path):
 
     from ailo.checkpoint import load_state, save_state
     from ailo.demos import write_demos
+    from ailo.errors import AiloError
     from ailo.red import save_red
     from ailo.stages.common import load_run, run_training
     from conftest import tiny_config
@@ -460,9 +461,13 @@ def test_load_run_reads_a_run_folder_written_before_a_setting_existed(tmp_path):
     t = load_run(tmp_path / "run")
     assert t.params.advisor_contrast == 0.0 and t.iteration == 2 and t.rows == state["rows"]
     t.close()
+    shutil.rmtree(ck)                                                          # a folder without its checkpoint
+    with pytest.raises(AiloError, match="holds no checkpoint: pass a finished run folder"):
+        load_run(tmp_path / "run")
 
 
-def test_a_run_folder_records_the_applied_entropy_target_and_one_from_before_a_default_changed_loads(tmp_path):
+def test_a_run_folder_records_the_applied_entropy_target_and_one_from_before_a_default_changed_loads(tmp_path,
+                                                                                                    monkeypatch):
     """config.json holds the target a run applied (the grid's 0.2 when it names none), so a later change
     of the default does not relabel it; a folder written when config.json held ``None`` (here at the grid's
     former 0.5 log 4 under `axis`) loads in ``load_run`` at the target its checkpoint was trained with."""
@@ -474,6 +479,7 @@ def test_a_run_folder_records_the_applied_entropy_target_and_one_from_before_a_d
     from ailo.demos import write_demos
     from ailo.stages.common import load_run, run_training
     from ailo.stages.report import report
+    from ailo.trainer import Trainer
     from conftest import tiny_config
     from test_baselines import random_demos
 
@@ -490,8 +496,15 @@ def test_a_run_folder_records_the_applied_entropy_target_and_one_from_before_a_d
     conf = json.loads((tmp_path / "old" / "config.json").read_text())
     conf["train"]["ppo"]["entropy_target"] = None                              # as the older version wrote it
     (tmp_path / "old" / "config.json").write_text(json.dumps(conf))
+    reads = []
+    for module in {sys.modules[load_run.__module__], sys.modules[Trainer.__module__]}:
+        real = getattr(module, "load_state", None)
+        if real is None:
+            continue
+        monkeypatch.setattr(module, "load_state", lambda *a, real=real, **k: reads.append(a[0]) or real(*a, **k))
     t = load_run(tmp_path / "old")
     assert t.ppo.entropy_target == former and t.iteration == 2
+    assert reads == [tmp_path / "old" / "checkpoint"]                         # the checkpoint is read once
     t.close()
     # a report labels such a run with the target its checkpoint holds: it is apart from a run at 0.2, and a
     # run at 0.2 whose config.json says None groups with the new one

@@ -103,9 +103,16 @@ def checkpoint_entropy_target(checkpoint: str | Path, task: str, mismatch: str) 
     """:func:`trained_entropy_target` of the checkpoint in folder ``checkpoint`` of a run of ``task`` under
     ``mismatch``, for a run folder whose ``config.json`` was written before it held the applied target; None
     where the folder holds no checkpoint. Raises :class:`AiloError` where the checkpoint cannot be read."""
-    if not (Path(checkpoint) / "trainer.json").exists():
+    state = read_checkpoint(checkpoint)
+    return None if state is None else state_entropy_target(state, task, mismatch)
+
+
+def read_checkpoint(folder: str | Path) -> dict | None:
+    """The trainer state (:meth:`Trainer.state_dict`) saved in checkpoint folder ``folder``; None where the
+    folder holds no checkpoint. Raises :class:`AiloError` where it cannot be read."""
+    if not (Path(folder) / "trainer.json").exists():
         return None
-    return state_entropy_target(load_state(checkpoint, "trainer", kind="checkpoint"), task, mismatch)
+    return load_state(folder, "trainer", kind="checkpoint")
 
 
 def state_entropy_target(state: dict, task: str, mismatch: str) -> float:
@@ -383,9 +390,10 @@ class Trainer:
 
     def resume(self, folder: Path) -> bool:
         """Load ``folder`` if it holds a checkpoint; returns whether it did."""
-        if not (Path(folder) / "trainer.json").exists():
+        state = read_checkpoint(folder)
+        if state is None:
             return False
-        self.load_state_dict(load_state(folder, "trainer", kind="checkpoint"))
+        self.load_state_dict(state)
         return True
 
     def close(self) -> None:

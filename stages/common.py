@@ -10,7 +10,7 @@ from pathlib import Path
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 from ailo.algorithms import build_params
-from ailo.checkpoint import load_state, write_json
+from ailo.checkpoint import write_json
 from ailo.config import to_dict
 from ailo.demos import library_versions
 from ailo.errors import AiloError
@@ -18,7 +18,7 @@ from ailo.outputs import claim_folder, finished_run, remove_own, write_owner
 from ailo.nets import RunningNorm, make_policy
 from ailo.policy_io import save_policy
 from ailo.ppo import PPOConfig
-from ailo.trainer import TrainConfig, Trainer, state_entropy_target
+from ailo.trainer import TrainConfig, Trainer, read_checkpoint, state_entropy_target
 
 
 def ppo_config(overrides: dict | None = None, **explicit) -> PPOConfig:
@@ -56,9 +56,9 @@ def load_run(folder: str | Path) -> Trainer:
     except (OSError, ValueError, KeyError, TypeError) as e:
         raise AiloError(f"{folder}/config.json is missing or not a run's ({str(e).splitlines()[0][:60]}): pass a "
                         f"run folder written by `ailo train`") from None
-    if not (folder / "checkpoint" / "trainer.json").exists():
+    state = read_checkpoint(folder / "checkpoint")                              # read once, used twice
+    if state is None:
         raise AiloError(f"{folder}/checkpoint holds no checkpoint: pass a finished run folder")
-    state = load_state(folder / "checkpoint", "trainer", kind="checkpoint")     # read once, used twice
     if cfg.ppo.entropy_target is None:
         cfg = replace(cfg, ppo=replace(cfg.ppo, entropy_target=state_entropy_target(state, cfg.task, cfg.mismatch)))
     demos = load_demos(conf["demos"], task=cfg.task) if conf.get("demos") else None

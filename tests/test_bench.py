@@ -689,3 +689,47 @@ def test_screen_table_pools_one_seed_across_mismatches_and_refuses_a_run_twice(t
     assert screen_table.main(["--arm", f"default={grid}@bco@heavy:2", "--arm", f"default={grid}@bco@heavy:2@1"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "seed 1 under heavy:2 from two sources" in err
+
+
+def test_ranking_reads_the_method_against_the_best_other_per_mismatch_and_refuses_bad_input(tmp_path, capsys):
+    import ranking
+
+    cols = ["row", "mismatch", "seed", "final_normalized", "last5_normalized", "final_return", "final_forward",
+            "final_length"]
+    rows = [["ailo", "heavy:2", 0, 0.9, 0.9, 0, 0, 1000], ["ailo", "heavy:2", 1, 0.7, 0.7, 0, 0, 1000],
+            ["vail", "heavy:2", 0, 0.5, 0.6, 0, 0, 1000], ["vail", "heavy:2", 1, 0.6, 0.6, 0, 0, 1000],
+            ["gaifo", "heavy:2", 0, 0.2, 0.2, 0, 0, 400], ["gaifo", "heavy:2", 1, 0.4, 0.4, 0, 0, 400],
+            ["gaifo", "heavy:2", 2, 0.9, 0.9, 0, 0, 1000],                   # only gaifo ran seed 2: not read
+            ["ailo", "light:0.5", 0, 0.80, 0.8, 0, 0, 1000], ["ailo", "light:0.5", 1, 0.90, 0.9, 0, 0, 1000],
+            ["vail", "light:0.5", 0, 0.95, 0.9, 0, 0, 1000], ["vail", "light:0.5", 1, 0.85, 0.9, 0, 0, 1000],
+            ["gaifo", "light:0.5", 0, 0.10, 0.1, 0, 0, 100], ["gaifo", "light:0.5", 1, 0.20, 0.2, 0, 0, 100]]
+    grid = _write_csv(tmp_path / "runs.csv", cols, rows)
+    assert ranking.main([str(grid), "--method", "ailo"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    heavy = next(line for line in out if line.startswith("| heavy:2"))
+    light = next(line for line in out if line.startswith("| light:0.5"))
+    # heavy: ailo 0.8 ± 0.141 against vail 0.55 ± 0.071 on seeds 0-1: +0.25, above the larger std (0.141)
+    assert heavy.startswith("| heavy:2 | 0, 1 | 0.800 ± 0.141 (0.800) | 0.550 ± 0.071 (0.600) | 0.300 ± 0.141 ")
+    assert "| vail | +0.250 | 0.141 | lead | +0.400 / +0.100 | +0.250 ± 0.212 | 2 of 2 |" in heavy
+    # light: ailo 0.85 against vail 0.90, both std 0.071: below inside the spread
+    assert "| vail | -0.050 | 0.071 | tie (below) | -0.150 / +0.050 | -0.050 ± 0.141 | 1 of 2 |" in light
+    assert "ailo at or above the best other on 1 of 2; leads on 1, loses on 0" in "\n".join(out)
+    assert "- heavy:2: ailo lacks seed 2" in out and "- heavy:2: vail lacks seed 2" in out
+    # a seed block and one compared row: gaifo is the best other now, and ailo leads on light by far
+    assert ranking.main([str(grid), "--method", "ailo", "--against", "gaifo", "--seeds", "0,1",
+                         "--mismatch", "light:0.5"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("### seeds 0, 1") and "| gaifo | +0.700 | 0.071 | lead |" in out and "heavy" not in out
+    # the reading's edges
+    assert ranking.verdict(0.1, 0.1) == "tie (above)" and ranking.verdict(-0.2, 0.1) == "loss"
+    assert ranking.verdict(0.0, None) == "tie (above)" and ranking.verdict(-0.01, None) == "loss"
+    # bad input: one line each, exit 2
+    dup = _write_csv(tmp_path / "dup.csv", cols, rows[:1])
+    for bad in ([str(grid), "--method", "bco"], [str(grid), "--method", "ailo", "--against", "ailo"],
+                [str(grid), "--method", "ailo", "--against", "i2l"],
+                [str(grid), "--method", "ailo", "--seeds", "2"],             # no seed every row finished
+                [str(grid), "--method", "ailo", "--seeds", "0-2"],
+                [str(grid), str(dup), "--method", "ailo"], [str(tmp_path / "none.csv"), "--method", "ailo"]):
+        assert ranking.main(bad) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and err.startswith("error:")

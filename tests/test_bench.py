@@ -733,3 +733,75 @@ def test_ranking_reads_the_method_against_the_best_other_per_mismatch_and_refuse
         assert ranking.main(bad) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and err.startswith("error:")
+
+
+def test_kept_curves_rebuild_a_report_folder_that_ailo_report_reads_and_check_it_against_run_folders(tmp_path, capsys):
+    import csv
+
+    import kept_curves
+    from ailo.stages.report import report
+
+    cols = ["iteration", "env_steps", "eval_return", "eval_return_std", "eval_normalized", "eval_forward",
+            "eval_length", "advisor_return", "advisor_normalized"]
+
+    def curve(evals):   # one evaluation every other iteration, as `ailo train --eval-every 2` writes
+        rows = []
+        for i, e in enumerate(evals):
+            rows.append([2 * i + 1, 2048 * (2 * i + 1), "", "", "", "", "", "", ""])
+            rows.append([2 * i + 2, 2048 * (2 * i + 2), 100 * e, 5.0, e, 60 * e, 1000, 90 * e, 0.9 * e])
+        return rows
+
+    kept = tmp_path / "partial"
+    kept.mkdir()
+    _write_csv(kept / "ailo-heavy-s0_default.csv", cols, curve([0.1, 0.2, 0.3, 0.4, 0.5, 0.8]))
+    _write_csv(kept / "ailo-heavy-s0_const.csv", cols, curve([0.1, 0.3]))
+    _write_csv(kept / "vail-heavy-s0_default.csv", cols, curve([0.2, 0.6]))
+    out = tmp_path / "kept"
+    ref_cols = ["row", "algo", "task", "mismatch", "seed", "env_steps", "final_normalized", "final_return",
+                "final_return_std", "final_forward", "final_length", "advisor_normalized", "advisor_return"]
+    ref = _write_csv(tmp_path / "ref.csv", ref_cols, [["ailo", "ailo", "hopper", "heavy:2", 0, 24576, 0.8, 80.0, 5.0,
+                                                        48.0, 1000.0, 0.9 * 0.8, 72.0]])
+    assert kept_curves.main([str(kept), "--task", "hopper", "--out", str(out), "--check", str(ref)]) == 0
+    assert "1 runs compared, equal in" in capsys.readouterr().out
+    rows = {r["row"]: r for r in csv.DictReader((out / "runs.csv").open())}
+    assert set(rows) == {"ailo", "ailo (grid=const)", "vail"} and rows["vail"]["mismatch"] == "heavy:2"
+    assert float(rows["ailo"]["final_normalized"]) == 0.8 and rows["ailo"]["env_steps"] == "24576"
+    assert len(list(csv.DictReader((out / "curves" / "hopper_heavy-2_ailo_s0.csv").open()))) == 6  # evaluations only
+    # ailo report takes the folder for its runs: the tag is the variant, the last-5 mean comes from the curve
+    summary_out = tmp_path / "report"
+    report([out], summary_out, title="kept")
+    got = {r["row"]: r for r in csv.DictReader((summary_out / "runs.csv").open())}
+    assert set(got) == {"ailo (grid=default)", "ailo (grid=const)", "vail"}
+    assert float(got["ailo (grid=default)"]["last5_normalized"]) == pytest.approx(0.44)
+    assert float(got["ailo (grid=const)"]["final_normalized"]) == 0.3
+    # a reference that differs is reported, exit 1; --tags keeps only some tags
+    off = _write_csv(tmp_path / "off.csv", ref_cols, [["ailo", "ailo", "hopper", "heavy:2", 0, 24576, 0.79, 80.0,
+                                                        5.0, 48.0, 1000.0, 0.9 * 0.8, 72.0]])
+    assert kept_curves.main([str(kept), "--task", "hopper", "--check", str(off)]) == 1
+    assert "final_normalized 0.8 (kept) != 0.79" in capsys.readouterr().out
+    assert kept_curves.main([str(kept), "--task", "hopper", "--tags", "const", "--out", str(out), "--force"]) == 0
+    assert [r["row"] for r in csv.DictReader((out / "runs.csv").open())] == ["ailo (grid=const)"]
+    capsys.readouterr()
+    # bad input: one line, exit 2, nothing written or replaced
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep me")
+    bad_name = tmp_path / "bad_name"
+    bad_name.mkdir()
+    _write_csv(bad_name / "ailo-heavy-s0.csv", cols, curve([0.1]))
+    no_eval = tmp_path / "no_eval"
+    no_eval.mkdir()
+    _write_csv(no_eval / "ailo-heavy-s0_default.csv", cols, curve([0.1])[:1])
+    before = (out / "runs.csv").read_text()
+    for bad in ([str(kept), "--task", "hopper", "--out", str(out)],                  # exists, no --force
+                [str(kept), "--task", "hopper", "--out", str(mine), "--force"],      # holds a file of the user's
+                [str(bad_name), "--task", "hopper", "--out", str(tmp_path / "x")],
+                [str(no_eval), "--task", "hopper", "--out", str(tmp_path / "x")],
+                [str(kept), "--task", "hopper"], [str(kept), "--task", "cheetah", "--out", str(tmp_path / "x")],
+                [str(kept), "--task", "hopper", "--check", str(ref) + "@frozen"],
+                [str(tmp_path / "none"), "--task", "hopper", "--out", str(tmp_path / "x")]):
+        assert kept_curves.main(bad) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and err.startswith("error:"), err
+    assert (out / "runs.csv").read_text() == before and (mine / "notes.txt").read_text() == "keep me"
+    assert not (tmp_path / "x").exists() and sorted(p.name for p in mine.iterdir()) == ["notes.txt"]

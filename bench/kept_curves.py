@@ -14,8 +14,9 @@ forward part, episode length), which is the evaluation ``ailo train`` writes int
     ailo report /tmp/kept --out results/hopper_six_seeds/comparison --force
 
 ``--check RUNS_CSV[@TAG]`` compares the rebuilt runs of one tag (``default`` when left out) with a report
-written from the run folders themselves (same algorithm, mismatch and seed): every final number and the last-5
-mean must be equal, else exit status 1. ``--tags`` keeps only some tags. Bad input (a name that is not
+written from the run folders themselves (same algorithm, mismatch and seed): every final number (the learner's
+and the advisor's) and the env steps must be equal, else exit status 1 (the last-5 means are the report's, from
+``curves/``). ``--tags`` keeps only some tags, ``--match 'ailo-heavy-*'`` only the files that fit. Bad input (a name that is not
 ``<algo>-<mismatch>-s<seed>_<tag>.csv``, a curve without an evaluation, one run twice, an existing ``--out``
 without ``--force``) is refused in one line with exit status 2, and nothing is written.
 """
@@ -29,6 +30,7 @@ import json
 import re
 import shutil
 import sys
+from fnmatch import fnmatch
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -43,8 +45,10 @@ CHECKED = ("final_normalized", "final_return", "final_return_std", "final_forwar
            "advisor_normalized", "advisor_return", "env_steps")
 
 
-def kept_runs(folder: Path, task: str, tags: set[str] | None = None) -> list[tuple[dict, list[dict]]]:
-    """``(runs.csv row, evaluation rows)`` of every kept curve in ``folder`` (of ``tags`` if given)."""
+def kept_runs(folder: Path, task: str, tags: set[str] | None = None,
+              match: list[str] | None = None) -> list[tuple[dict, list[dict]]]:
+    """``(runs.csv row, evaluation rows)`` of every kept curve in ``folder`` (of ``tags``, and with a name that
+    one of the ``match`` patterns fits, where given)."""
     from ailo.errors import AiloError
     from ailo.stages.report import _num, read_report_csv
     from ailo.tasks import parse_mismatch
@@ -57,7 +61,7 @@ def kept_runs(folder: Path, task: str, tags: set[str] | None = None) -> list[tup
         if not m:
             raise SystemExit(f"error: {path} is not named <algo>-<mismatch>-s<seed>_<tag>.csv: rename it or move it "
                              f"out of {folder}")
-        if tags is not None and m["tag"] not in tags:
+        if (tags is not None and m["tag"] not in tags) or (match and not any(fnmatch(path.name, p) for p in match)):
             continue
         try:
             mismatch = str(parse_mismatch(m["mismatch"], task))
@@ -79,6 +83,7 @@ def kept_runs(folder: Path, task: str, tags: set[str] | None = None) -> list[tup
         out.append((row, evals))
     if not out:
         raise SystemExit(f"error: {folder} holds no kept curve" + (f" of tag {', '.join(sorted(tags))}" if tags else "")
+                         + (f" named like {' or '.join(match)}" if match else "")
                          + ": pass the folder the grid kept its curves in")
     return out
 
@@ -153,6 +158,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, help="the report folder to write (runs.csv, curves/)")
     p.add_argument("--force", action="store_true", help="replace --out if it exists")
     p.add_argument("--tags", help="comma-separated tags to keep (all if left out)")
+    p.add_argument("--match", action="append", help="keep only files whose name fits this pattern (repeat: any)")
     p.add_argument("--check", action="append", default=[], help="RUNS_CSV[@TAG]: compare with a report's runs")
     args = p.parse_args(argv)
     try:
@@ -166,7 +172,7 @@ def main(argv: list[str] | None = None) -> int:
         except AiloError as e:
             raise SystemExit(f"error: {e}") from None
         tags = {t.strip() for t in args.tags.split(",") if t.strip()} if args.tags else None
-        runs = kept_runs(args.folder, args.task, tags)
+        runs = kept_runs(args.folder, args.task, tags, args.match)
         results = [(spec, *check(runs, spec)) for spec in args.check]
         if args.out is not None:
             write(runs, args.out, args.force)

@@ -781,6 +781,8 @@ def test_kept_curves_rebuild_a_report_folder_that_ailo_report_reads_and_check_it
     assert "final_normalized 0.8 (kept) != 0.79" in capsys.readouterr().out
     assert kept_curves.main([str(kept), "--task", "hopper", "--tags", "const", "--out", str(out), "--force"]) == 0
     assert [r["row"] for r in csv.DictReader((out / "runs.csv").open())] == ["ailo (grid=const)"]
+    assert kept_curves.main([str(kept), "--task", "hopper", "--match", "vail-*", "--out", str(out), "--force"]) == 0
+    assert [r["row"] for r in csv.DictReader((out / "runs.csv").open())] == ["vail"]
     capsys.readouterr()
     # bad input: one line, exit 2, nothing written or replaced
     mine = tmp_path / "mine"
@@ -799,6 +801,7 @@ def test_kept_curves_rebuild_a_report_folder_that_ailo_report_reads_and_check_it
                 [str(no_eval), "--task", "hopper", "--out", str(tmp_path / "x")],
                 [str(kept), "--task", "hopper"], [str(kept), "--task", "cheetah", "--out", str(tmp_path / "x")],
                 [str(kept), "--task", "hopper", "--check", str(ref) + "@frozen"],
+                [str(kept), "--task", "hopper", "--match", "bco-*", "--out", str(tmp_path / "x")],
                 [str(tmp_path / "none"), "--task", "hopper", "--out", str(tmp_path / "x")]):
         assert kept_curves.main(bad) == 2
         err = capsys.readouterr().err

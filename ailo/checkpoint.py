@@ -61,6 +61,7 @@ def atomic_dir(path: str | Path) -> Iterator[Path]:
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
     try:
         yield tmp
+        os.chmod(tmp, 0o777 & ~_UMASK)              # mkdtemp makes 0700; outputs get the usual mode
         if path.exists():
             old = path.with_name(f".{path.name}.old")
             if old.exists():

@@ -28,7 +28,6 @@ import csv
 import io
 import json
 import re
-import shutil
 import sys
 from fnmatch import fnmatch
 from pathlib import Path
@@ -50,7 +49,7 @@ def kept_runs(folder: Path, task: str, tags: set[str] | None = None,
     """``(runs.csv row, evaluation rows)`` of every kept curve in ``folder`` (of ``tags``, and with a name that
     one of the ``match`` patterns fits, where given)."""
     from ailo.errors import AiloError
-    from ailo.stages.report import _num, read_report_csv
+    from ailo.stages.report import _num, evaluation_rows, read_report_csv
     from ailo.tasks import parse_mismatch
 
     if not folder.is_dir():
@@ -68,7 +67,7 @@ def kept_runs(folder: Path, task: str, tags: set[str] | None = None,
             rows = read_report_csv(path)
         except AiloError as e:
             raise SystemExit(f"error: {path}: {e}") from None
-        evals = [r for r in rows if _num(r.get("eval_return")) is not None]
+        evals = evaluation_rows(rows)
         if not evals:
             raise SystemExit(f"error: {path} has no evaluation row: keep the curve.csv of a finished run")
         key = (m["algo"], mismatch, int(m["seed"]), m["tag"])
@@ -90,38 +89,29 @@ def kept_runs(folder: Path, task: str, tags: set[str] | None = None,
 
 def write(runs: list[tuple[dict, list[dict]]], out: Path, force: bool) -> None:
     """``out``/runs.csv and ``out``/curves/, built beside ``out`` and moved into place whole."""
-    from ailo.stages.report import curve_file
+    from ailo.checkpoint import atomic_dir
+    from ailo.stages.report import curve_file, evaluation_csv
 
     if out.exists() and not force:
         raise SystemExit(f"error: {out} exists: pass --force to replace it, or another --out")
     if out.exists() and (not out.is_dir() or {p.name for p in out.iterdir()} - {"runs.csv", "curves"}):
         raise SystemExit(f"error: {out} holds more than this script writes (runs.csv, curves/): pass another --out")
     names: dict[str, str] = {}
-    for row, evals in runs:
+    for row, _ in runs:
         name = curve_file({k: str(v) for k, v in row.items()})
         if name in names:
             raise SystemExit(f"error: {row['folder']} and {names[name]} would both be curves/{name}: keep one")
         names[name] = row["folder"]
-    tmp = out.with_name(out.name + ".kept-tmp")
-    shutil.rmtree(tmp, ignore_errors=True)
-    (tmp / "curves").mkdir(parents=True)
-    cols = ["row", "algo", "task", "mismatch", "seed", "env_steps", *FINAL, "settings", "folder"]
     buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=cols, restval="")
+    w = csv.DictWriter(buf, fieldnames=["row", "algo", "task", "mismatch", "seed", "env_steps", *FINAL, "settings",
+                                        "folder"], restval="")
     w.writeheader()
-    for row, evals in runs:
-        w.writerow(row)
-        cb = io.StringIO()
-        cw = csv.DictWriter(cb, fieldnames=list(dict.fromkeys(k for e in evals for k in e)), restval="")
-        cw.writeheader()
-        cw.writerows(evals)
-        (tmp / "curves" / curve_file({k: str(v) for k, v in row.items()})).write_text(cb.getvalue())
-    (tmp / "runs.csv").write_text(buf.getvalue())
-    old = out.with_name(out.name + ".kept-old")
-    if out.exists():
-        out.rename(old)
-    tmp.rename(out)
-    shutil.rmtree(old, ignore_errors=True)
+    with atomic_dir(out) as tmp:
+        (tmp / "curves").mkdir()
+        for name, (row, evals) in zip(names, runs):
+            w.writerow(row)
+            (tmp / "curves" / name).write_text(evaluation_csv(evals))
+        (tmp / "runs.csv").write_text(buf.getvalue())
 
 
 def check(runs: list[tuple[dict, list[dict]]], spec: str) -> tuple[int, list[str]]:

@@ -280,6 +280,20 @@ def curve_series(rows: list[dict], key: str) -> tuple[np.ndarray, np.ndarray]:
     return np.array(xs), np.array(ys)
 
 
+def evaluation_rows(rows: list[dict]) -> list[dict]:
+    """The rows of a training curve that hold an evaluation (what a report keeps in ``curves/``)."""
+    return [row for row in rows if _num(row.get("eval_return")) is not None]
+
+
+def evaluation_csv(evals: list[dict]) -> str:
+    """``evals`` as the CSV text of a report's ``curves/<run>.csv`` (every column any row has)."""
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(dict.fromkeys(k for row in evals for k in row)), restval="")
+    w.writeheader()
+    w.writerows(evals)
+    return buf.getvalue()
+
+
 def _last(rows: list[dict], key: str, k: int = LAST_K) -> float | None:
     """Mean of the last ``k`` evaluations of a run (a less noisy read of where it ended)."""
     _, ys = curve_series(rows, key)
@@ -473,14 +487,7 @@ def report(runs: list[str | Path], out: str | Path, title: str = "ailo report", 
             figures[f"{t}/{mm}"] = name
         for r in run_rows:
             d = next(x for x in data if x["folder"] == r["folder"])
-            evals = [row for row in d["rows"] if _num(row.get("eval_return")) is not None]
-            keys = list(dict.fromkeys(k for row in evals for k in row))
-            cb = io.StringIO()
-            cw = csv.DictWriter(cb, fieldnames=keys, restval="")
-            cw.writeheader()
-            cw.writerows(evals)
-            (tmp / "curves" / curve_file(r)).write_text(
-                cb.getvalue())
+            (tmp / "curves" / curve_file(r)).write_text(evaluation_csv(evaluation_rows(d["rows"])))
         md += ["", *[f"![{k}]({v})" for k, v in figures.items()]]
         if videos:
             from ailo.stages.render import render

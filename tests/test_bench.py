@@ -767,6 +767,9 @@ def test_kept_curves_rebuild_a_report_folder_that_ailo_report_reads_and_check_it
     assert set(rows) == {"ailo", "ailo (grid=const)", "vail"} and rows["vail"]["mismatch"] == "heavy:2"
     assert float(rows["ailo"]["final_normalized"]) == 0.8 and rows["ailo"]["env_steps"] == "24576"
     assert len(list(csv.DictReader((out / "curves" / "hopper_heavy-2_ailo_s0.csv").open()))) == 6  # evaluations only
+    plain = tmp_path / "plain"
+    plain.mkdir()
+    assert out.stat().st_mode & 0o777 == plain.stat().st_mode & 0o777      # the usual mode, not a temp folder's
     # ailo report takes the folder for its runs: the tag is the variant, the last-5 mean comes from the curve
     summary_out = tmp_path / "report"
     report([out], summary_out, title="kept")

@@ -811,3 +811,54 @@ def test_kept_curves_rebuild_a_report_folder_that_ailo_report_reads_and_check_it
         assert err.count("\n") == 1 and err.startswith("error:"), err
     assert (out / "runs.csv").read_text() == before and (mine / "notes.txt").read_text() == "keep me"
     assert not (tmp_path / "x").exists() and sorted(p.name for p in mine.iterdir()) == ["notes.txt"]
+
+
+def test_advice_trace_reads_the_advice_at_each_step_and_counts_it_by_outcome(tmp_path, capsys):
+    """bench/advice_trace.py: the signals are read at the first evaluation at or after each step (the last row
+    past the end); runs are classed gait / shuffle / standing / falls by their final evaluation; the summary
+    counts the runs whose last advice is above the threshold in each class; bad input is refused with exit 2."""
+    import csv
+
+    import advice_trace
+    from ailo.stages.report import curve_file
+
+    def curve(advice_late):
+        return [{"env_steps": "100", "eval_normalized": "0.3", "f_advice": "0.05", "advisor_action_gap": "1.0",
+                 "advisor_log_std": "-0.1"},
+                {"env_steps": "150", "eval_normalized": "", "f_advice": "9", "advisor_action_gap": "9",
+                 "advisor_log_std": "9"},                                  # no evaluation: never read
+                {"env_steps": "200", "eval_normalized": "0.4", "f_advice": advice_late, "advisor_action_gap": "1.5",
+                 "advisor_log_std": "-0.2"}]
+
+    assert [r["env_steps"] for r in advice_trace.at_steps(curve("1"), [0, 120, 200, 10_000])] == \
+        ["100", "200", "200", "200"]
+    base = {"algo": "ailo", "task": "hopper", "mismatch": "heavy:2", "standing": "False", "final_normalized": "0.4",
+            "folder": "x", "row": "ailo"}
+    runs = [{**base, "seed": 0, "final_forward": "1900", "final_length": "1000"},                     # gait
+            {**base, "seed": 1, "final_forward": "380", "final_length": "1000"},                      # shuffle
+            {**base, "seed": 2, "final_forward": "40", "final_length": "1000", "standing": "True"},  # standing
+            {**base, "seed": 3, "final_forward": "100", "final_length": "200"},                       # falls
+            {**base, "seed": 4, "final_forward": "300", "final_length": "1000", "algo": "gaifo", "row": "gaifo"}]
+    assert [advice_trace.outcome(r, 1500, 990) for r in runs[:4]] == ["gait", "shuffle", "standing", "falls"]
+    folder = tmp_path / "rep"
+    (folder / "curves").mkdir(parents=True)
+    with (folder / "runs.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, list(runs[0]))
+        w.writeheader()
+        w.writerows(runs)
+    for run, late in zip(runs, ("0.0", "1.2", "0.9", "0.1", "5")):
+        with (folder / "curves" / curve_file(run)).open("w", newline="") as fh:
+            w = csv.DictWriter(fh, list(curve(late)[0]))
+            w.writeheader()
+            w.writerows(curve(late))
+    advice_trace.main([str(folder), "--at", "100,1000"])
+    out = capsys.readouterr().out
+    assert "| rep | heavy:2 | ailo | 1 | 0.40 | 380 | shuffle | 0.05 | 1.00 | -0.10 | 1.20 | 1.50 | -0.20 |" in out
+    assert "| rep | heavy:2 | ailo | 0 of 1 | 1 of 1 | 1 of 1 | 0 of 1 |" in out and "gaifo" not in out
+    advice_trace.main([str(folder), "--at", "1000", "--advice", "1.0"])
+    assert "| rep | heavy:2 | ailo | 0 of 1 | 1 of 1 | 0 of 1 | 0 of 1 |" in capsys.readouterr().out
+    for bad, says in (([str(folder), "--at", "x"], "is not a list"), ([str(folder), "--at", ","], "names no"),
+                      ([str(tmp_path / "none")], "does not exist")):
+        with pytest.raises(SystemExit) as e:
+            advice_trace.main(bad)
+        assert e.value.code == 2 and says in capsys.readouterr().err

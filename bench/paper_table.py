@@ -17,6 +17,12 @@ import math
 import sys
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from ranking import verdict  # noqa: E402  (bench/ is not a package; the one larger-std rule)
+
+#: :func:`ranking.verdict`'s readings in this table's words.
+WORDS = {"lead": "beats", "loss": "loses to", "tie (above)": "ties with", "tie (below)": "ties with"}
+
 #: The paper's normalized returns (Tables 3 and 4): task -> mismatch -> algorithm -> value.
 PAPER = {
     "hopper": {
@@ -112,7 +118,7 @@ def main(path: str) -> None:
         am, bm = _f(a["final_normalized_mean"]), _f(best["final_normalized_mean"])
         spread = max(_f(a["final_normalized_std"]) or 0.0, _f(best["final_normalized_std"]) or 0.0)
         diff = am - bm
-        word = "beats" if diff > spread else ("loses to" if -diff > spread else "ties with")
+        word = WORDS[verdict(diff, spread)]
         if min(int(a["seeds"]), int(best["seeds"])) < 2:
             word = "is not ranked (one seed: no spread) against"
         verdicts.append(f"- {task} {mm}: AILO {am:.2f} {word} the best baseline, {best['algo']} {bm:.2f} "

@@ -10,8 +10,10 @@ step (the first evaluation row at or after it; the last row for a step past the 
 
 Each run is classed by its final evaluation: ``gait`` (forward part of the return above
 ``--gait``), ``falls`` (episodes shorter than ``--full`` steps), ``standing`` (the report's standing
-flag) or ``shuffle`` (full-length, forward below ``--gait``, not standing). The summary counts,
-per report row, the runs whose last ``advice`` is above ``--advice`` among each class:
+flag) or ``shuffle`` (full-length, forward below ``--gait``, not standing). ``warned``: the first
+evaluation at which ``f_advice`` is above ``--warn`` while the learner is still below ``--below``
+(normalized), an early sign of a run that stays on the plateau. The summary counts, per report row,
+the runs whose last ``advice`` is above ``--advice`` among each class, and the warned runs:
 
     python bench/advice_trace.py results/hopper_six_seeds/ablation > results/hopper_six_seeds/ablation/advice_trace.md
 """
@@ -57,6 +59,14 @@ def at_steps(rows: list[dict], steps: list[int]) -> list[dict]:
     return out
 
 
+def warned(rows: list[dict], warn: float, below: float) -> int | None:
+    """The env steps of the first evaluation with ``f_advice`` above ``warn`` and the learner's below ``below``."""
+    for r in rows:
+        if _num(r.get("f_advice")) > warn and _num(r.get("eval_normalized")) < below:
+            return int(_num(r["env_steps"]))
+    return None
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("reports", nargs="+", type=Path, help="folders written by `ailo report` (runs.csv, curves/)")
@@ -65,6 +75,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--advice", type=float, default=0.2, help="the advice above which a run is counted (0.2)")
     ap.add_argument("--gait", type=float, default=1500.0, help="forward part above which a run has a gait (1500)")
     ap.add_argument("--full", type=float, default=990.0, help="episode length below which a run falls (990)")
+    ap.add_argument("--warn", type=float, default=0.3, help="the advice above which a run is warned (0.3)")
+    ap.add_argument("--below", type=float, default=0.5,
+                    help="... while the learner's evaluation is below this (normalized; 0.5)")
     args = ap.parse_args(argv)
     try:
         steps = [int(float(x)) for x in args.at.split(",") if x.strip()]
@@ -82,7 +95,8 @@ def main(argv: list[str] | None = None) -> None:
         try:
             for r, path in report_curves(folder):
                 if r.get("algo") == "ailo":
-                    runs.append((folder.name, r, at_steps(read_report_csv(path), steps)))
+                    rows = read_report_csv(path)
+                    runs.append((folder.name, r, at_steps(rows, steps), warned(rows, args.warn, args.below)))
         except AiloError as e:
             ap.error(str(e))
     if not runs:
@@ -92,26 +106,30 @@ def main(argv: list[str] | None = None) -> None:
     print(f"AILO's advice per run: f_advice, the advisor's action gap and log-std at each env step named "
           f"(the first evaluation at or after it). Class by the final evaluation: gait (forward > "
           f"{args.gait:g}), falls (episode < {args.full:g} steps), standing, else shuffle.\n")
-    print(f"| report | mismatch | row | seed | final | forward | class | {head} |")
-    print("|" + "---|" * (7 + len(steps) * len(SIGNALS)))
-    counts: dict[tuple, dict[str, list[int]]] = defaultdict(lambda: {c: [0, 0] for c in CLASSES})
+    print(f"| report | mismatch | row | seed | final | forward | class | warned (k) | {head} |")
+    print("|" + "---|" * (8 + len(steps) * len(SIGNALS)))
+    counts: dict[tuple, dict[str, list[int]]] = defaultdict(lambda: {c: [0, 0] for c in (*CLASSES, "warned")})
     key = lambda t: (t[0], t[1]["mismatch"], t[1]["row"], int(t[1]["seed"]))  # noqa: E731
-    for report, r, picked in sorted(runs, key=key):
+    for report, r, picked, warn_at in sorted(runs, key=key):
         cls = outcome(r, args.gait, args.full)
         cells = " | ".join(f"{_num(p.get(col)):.2f}" for p in picked for _, col in SIGNALS)
         print(f"| {report} | {r['mismatch']} | {r['row']} | {r['seed']} | {_num(r['final_normalized']):.2f} | "
-              f"{_num(r['final_forward']):.0f} | {cls} | {cells} |")
+              f"{_num(r['final_forward']):.0f} | {cls} | {'-' if warn_at is None else warn_at // 1000} | {cells} |")
         last = _num(picked[-1].get("f_advice")) if picked else math.nan
-        tally = counts[(report, r["mismatch"], r["row"])][cls]
-        tally[0] += last > args.advice
-        tally[1] += 1
+        by = counts[(report, r["mismatch"], r["row"])]
+        by[cls][0] += last > args.advice
+        by[cls][1] += 1
+        by["warned"][0 if cls == "gait" else 1] += warn_at is not None
     print(f"\nRuns whose advice at the last step named (@{steps[-1] // 1000}k) is above {args.advice:g}, "
-          f"of the runs in each class:\n")
-    print("| report | mismatch | row | " + " | ".join(CLASSES) + " |")
-    print("|" + "---|" * (3 + len(CLASSES)))
+          f"of the runs in each class; and the warned runs (advice above {args.warn:g} while the learner is below "
+          f"{args.below:g}) that end with a gait and that do not:\n")
+    print("| report | mismatch | row | " + " | ".join(CLASSES) + " | warned: gait | warned: no gait |")
+    print("|" + "---|" * (5 + len(CLASSES)))
     for (report, mismatch, row), by in sorted(counts.items()):
         cells = " | ".join(f"{a} of {n}" if n else "-" for a, n in (by[c] for c in CLASSES))
-        print(f"| {report} | {mismatch} | {row} | {cells} |")
+        gait_n = by["gait"][1]
+        print(f"| {report} | {mismatch} | {row} | {cells} | {by['warned'][0]} of {gait_n} | "
+              f"{by['warned'][1]} of {sum(by[c][1] for c in CLASSES) - gait_n} |")
 
 
 if __name__ == "__main__":

@@ -853,10 +853,14 @@ def test_advice_trace_reads_the_advice_at_each_step_and_counts_it_by_outcome(tmp
             w.writerows(curve(late))
     advice_trace.main([str(folder), "--at", "100,1000"])
     out = capsys.readouterr().out
-    assert "| rep | heavy:2 | ailo | 1 | 0.40 | 380 | shuffle | 0.05 | 1.00 | -0.10 | 1.20 | 1.50 | -0.20 |" in out
-    assert "| rep | heavy:2 | ailo | 0 of 1 | 1 of 1 | 1 of 1 | 0 of 1 |" in out and "gaifo" not in out
+    # advice 1.2 > 0.3 with the learner at 0.4 < 0.5 at 200 steps: warned there; 0.9 on standing too
+    assert "| rep | heavy:2 | ailo | 1 | 0.40 | 380 | shuffle | 0 | 0.05 | 1.00 | -0.10 | 1.20 | 1.50 | -0.20 |" in out
+    assert "| rep | heavy:2 | ailo | 0 | 0.40 | 1900 | gait | - |" in out
+    assert "| rep | heavy:2 | ailo | 0 of 1 | 1 of 1 | 1 of 1 | 0 of 1 | 0 of 1 | 2 of 3 |" in out and "gaifo" not in out
+    assert advice_trace.warned(curve("1.2"), warn=0.3, below=0.5) == 200
+    assert advice_trace.warned(curve("1.2"), warn=0.3, below=0.35) is None         # the learner is at 0.4 by then
     advice_trace.main([str(folder), "--at", "1000", "--advice", "1.0"])
-    assert "| rep | heavy:2 | ailo | 0 of 1 | 1 of 1 | 0 of 1 | 0 of 1 |" in capsys.readouterr().out
+    assert "| rep | heavy:2 | ailo | 0 of 1 | 1 of 1 | 0 of 1 | 0 of 1 | 0 of 1 | 2 of 3 |" in capsys.readouterr().out
     for bad, says in (([str(folder), "--at", "x"], "is not a list"), ([str(folder), "--at", ","], "names no"),
                       ([str(tmp_path / "none")], "does not exist")):
         with pytest.raises(SystemExit) as e:

@@ -15,7 +15,8 @@ evaluation at which ``f_advice`` is above ``--warn`` while the learner is still 
 (normalized), an early sign of a run that stays on the plateau. The summary counts, per report row,
 the runs whose last ``advice`` is above ``--advice`` among each class, and the warned runs:
 
-    python bench/advice_trace.py results/hopper_six_seeds/ablation > results/hopper_six_seeds/ablation/advice_trace.md
+    python bench/advice_trace.py results/hopper_six_seeds/ablation results/hopper_six_seeds/comparison \
+        > results/hopper_advisor_std/diagnosis.md
 """
 
 from __future__ import annotations

@@ -27,17 +27,13 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from advisor_lag import _num  # noqa: E402  (bench/ is not a package)
 
 SIGNALS = (("advice", "f_advice"), ("gap", "advisor_action_gap"), ("log-std", "advisor_log_std"))
 CLASSES = ("gait", "shuffle", "standing", "falls")
-
-
-def _num(v) -> float:
-    try:
-        return float(v)
-    except (TypeError, ValueError):
-        return math.nan
 
 
 def outcome(run: dict, gait: float, full: float) -> str:
@@ -109,7 +105,8 @@ def main(argv: list[str] | None = None) -> None:
           f"{args.gait:g}), falls (episode < {args.full:g} steps), standing, else shuffle.\n")
     print(f"| report | mismatch | row | seed | final | forward | class | warned (k) | {head} |")
     print("|" + "---|" * (8 + len(steps) * len(SIGNALS)))
-    counts: dict[tuple, dict[str, list[int]]] = defaultdict(lambda: {c: [0, 0] for c in (*CLASSES, "warned")})
+    counts: dict[tuple, dict[str, list[int]]] = defaultdict(lambda: {c: [0, 0] for c in CLASSES})
+    warns: dict[tuple, dict[bool, int]] = defaultdict(lambda: {True: 0, False: 0})   # warned runs by "ends in a gait"
     key = lambda t: (t[0], t[1]["mismatch"], t[1]["row"], int(t[1]["seed"]))  # noqa: E731
     for report, r, picked, warn_at in sorted(runs, key=key):
         cls = outcome(r, args.gait, args.full)
@@ -117,20 +114,20 @@ def main(argv: list[str] | None = None) -> None:
         print(f"| {report} | {r['mismatch']} | {r['row']} | {r['seed']} | {_num(r['final_normalized']):.2f} | "
               f"{_num(r['final_forward']):.0f} | {cls} | {'-' if warn_at is None else warn_at // 1000} | {cells} |")
         last = _num(picked[-1].get("f_advice")) if picked else math.nan
-        by = counts[(report, r["mismatch"], r["row"])]
-        by[cls][0] += last > args.advice
-        by[cls][1] += 1
-        by["warned"][0 if cls == "gait" else 1] += warn_at is not None
+        tally = counts[(report, r["mismatch"], r["row"])][cls]
+        tally[0] += last > args.advice
+        tally[1] += 1
+        warns[(report, r["mismatch"], r["row"])][cls == "gait"] += warn_at is not None
     print(f"\nRuns whose advice at the last step named (@{steps[-1] // 1000}k) is above {args.advice:g}, "
           f"of the runs in each class; and the warned runs (advice above {args.warn:g} while the learner is below "
           f"{args.below:g}) that end with a gait and that do not:\n")
     print("| report | mismatch | row | " + " | ".join(CLASSES) + " | warned: gait | warned: no gait |")
     print("|" + "---|" * (5 + len(CLASSES)))
-    for (report, mismatch, row), by in sorted(counts.items()):
+    for key_, by in sorted(counts.items()):
         cells = " | ".join(f"{a} of {n}" if n else "-" for a, n in (by[c] for c in CLASSES))
         gait_n = by["gait"][1]
-        print(f"| {report} | {mismatch} | {row} | {cells} | {by['warned'][0]} of {gait_n} | "
-              f"{by['warned'][1]} of {sum(by[c][1] for c in CLASSES) - gait_n} |")
+        print(f"| {' | '.join(key_)} | {cells} | {warns[key_][True]} of {gait_n} | "
+              f"{warns[key_][False]} of {sum(by[c][1] for c in CLASSES) - gait_n} |")
 
 
 if __name__ == "__main__":

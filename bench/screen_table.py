@@ -20,6 +20,12 @@ last-5 over all its runs).
         --arm "default=results/hopper_advisor_temp/grid/runs.csv@bco@heavy:2" \\
         --arm "default=results/hopper_advisor_temp/grid/runs.csv@bco@drag:2"
 
+With ``--against NAME`` a reading follows the table: every other arm against that one, per mismatch both hold
+and pooled where an arm spans several, by the screens' rule 1: a **lead** if the final mean is above by more
+than the larger sample std and the last-5 mean is above too; a **loss** if below by more than the larger std;
+otherwise a tie, above or below (a margin past the std whose last-5 mean is not above is a tie too, and says so).
+The words are ``bench/ranking.verdict``'s.
+
 Bad input (a file that is not a report's runs.csv, a source that matches no run, one run, i.e. one mismatch and
 seed, twice in an arm or in one source) is refused in one line with exit status 2.
 """
@@ -115,16 +121,64 @@ def table(groups: dict[str, list[dict]]) -> str:
     return "\n".join(lines)
 
 
+def _read(arm: list[dict], base: list[dict]) -> tuple[float, float | None, float, str]:
+    """(final difference, larger std, last-5 difference, rule 1's word) of ``arm`` against ``base``."""
+    from ailo.stages.report import stats
+    from ranking import verdict
+
+    a, sa, _ = stats([float(r["final_normalized"]) for r in arm])
+    b, sb, _ = stats([float(r["final_normalized"]) for r in base])
+    d5 = stats([float(r["last5_normalized"]) for r in arm])[0] - stats([float(r["last5_normalized"]) for r in base])[0]
+    stds = [x for x in (sa, sb) if x is not None]
+    larger = max(stds) if stds else None
+    word = verdict(a - b, larger)
+    if word == "lead" and not d5 > 0:
+        word = "tie (above; last 5 not above)"
+    return a - b, larger, d5, word
+
+
+def reading(groups: dict[str, list[dict]], against: str) -> str:
+    """Rule 1's reading of every arm but ``against`` against it: per mismatch both hold, then pooled."""
+    base = groups[against]
+    lines = ["| arm | against | where | runs | final difference | larger std | last-5 difference | reading |",
+             "|---|---|---|---|---|---|---|---|"]
+    for name, rows in groups.items():
+        if name == against:
+            continue
+        mismatches = [m for m in dict.fromkeys(r["mismatch"] for r in rows) if any(b["mismatch"] == m for b in base)]
+        parts = [(m, [r for r in rows if r["mismatch"] == m], [b for b in base if b["mismatch"] == m])
+                 for m in mismatches]
+        if len(parts) > 1:
+            parts.append(("pooled", [r for _, a, _ in parts for r in a], [b for _, _, bb in parts for b in bb]))
+        if not parts:
+            lines.append(f"| {name} | {against} | - | - | | | | no mismatch in common |")
+        for where, a, b in parts:
+            diff, larger, d5, word = _read(a, b)
+            std = "-" if larger is None else f"{larger:.3f}"
+            lines.append(f"| {name} | {against} | {where} | {len(a)} vs {len(b)} | {diff:+.3f} | {std} | {d5:+.3f} | "
+                         f"{word} |")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--arm", action="append", required=True, help="NAME=RUNS_CSV@ROW LABEL@MISMATCH[@SEEDS]")
+    p.add_argument("--against", metavar="NAME", help="read every other arm against this one by rule 1")
     args = p.parse_args(argv)
     try:
         groups = arms(args.arm)
+        if args.against is not None and args.against not in groups:
+            raise SystemExit(f"error: --against {args.against!r} is not an arm: name one of "
+                             f"{', '.join(groups)}")
+        if args.against is not None and len(groups) < 2:
+            raise SystemExit("error: --against needs a second arm to read against it: add an --arm")
     except SystemExit as e:
         print(e, file=sys.stderr)
         return 2
     print(table(groups))
+    if args.against is not None:
+        print()
+        print(reading(groups, args.against))
     return 0
 
 

@@ -691,6 +691,39 @@ def test_screen_table_pools_one_seed_across_mismatches_and_refuses_a_run_twice(t
     assert err.count("\n") == 1 and "seed 1 under heavy:2 from two sources" in err
 
 
+def test_screen_table_reads_each_arm_against_one_by_rule_1_and_refuses_an_unknown_one(tmp_path, capsys):
+    import screen_table
+
+    cols = ["row", "mismatch", "seed", "final_normalized", "last5_normalized", "final_return", "final_forward",
+            "final_length"]
+    rows = [["d", "heavy:2", 0, 0.40, 0.40, 0, 0, 1000], ["d", "heavy:2", 1, 0.50, 0.50, 0, 0, 1000],
+            ["d", "drag:2", 0, 0.90, 0.90, 0, 0, 1000], ["d", "drag:2", 1, 0.92, 0.92, 0, 0, 1000],
+            # above by 0.45 on heavy against a larger std of 0.071, last 5 above too: a lead
+            ["up", "heavy:2", 0, 0.89, 0.89, 0, 0, 1000], ["up", "heavy:2", 1, 0.91, 0.91, 0, 0, 1000],
+            # below by 0.5 on drag against 0.014: a loss
+            ["up", "drag:2", 0, 0.40, 0.40, 0, 0, 1000], ["up", "drag:2", 1, 0.42, 0.42, 0, 0, 1000],
+            # above by more than the std, but its last 5 is lower: a tie that says why
+            ["late", "heavy:2", 0, 0.89, 0.10, 0, 0, 1000], ["late", "heavy:2", 1, 0.91, 0.10, 0, 0, 1000]]
+    grid = _write_csv(tmp_path / "runs.csv", cols, rows)
+    arms = [f"default={grid}@d@heavy:2", f"default={grid}@d@drag:2", f"up={grid}@up@heavy:2",
+            f"up={grid}@up@drag:2", f"late={grid}@late@heavy:2"]
+    assert screen_table.main([a for spec in arms for a in ("--arm", spec)] + ["--against", "default"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    read = out[out.index("") + 3:]
+    assert read[0] == "| up | default | heavy:2 | 2 vs 2 | +0.450 | 0.071 | +0.450 | lead |"
+    assert read[1] == "| up | default | drag:2 | 2 vs 2 | -0.500 | 0.014 | -0.500 | loss |"
+    # pooled over both mismatches: 0.655 against 0.680, inside the larger std
+    assert read[2].startswith("| up | default | pooled | 4 vs 4 | -0.025 |") and read[2].endswith("| tie (below) |")
+    # late spans heavy only, so it is read there alone, with no pooled row
+    assert read[3] == "| late | default | heavy:2 | 2 vs 2 | +0.450 | 0.071 | -0.350 | tie (above; last 5 not above) |"
+    assert len(read) == 4
+    for bad in (["--arm", f"default={grid}@d@heavy:2", "--arm", f"up={grid}@up@heavy:2", "--against", "nope"],
+                ["--arm", f"default={grid}@d@heavy:2", "--against", "default"]):
+        assert screen_table.main(bad) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and err.startswith("error: --against")
+
+
 def test_ranking_reads_the_method_against_the_best_other_per_mismatch_and_refuses_bad_input(tmp_path, capsys):
     import ranking
 

@@ -592,6 +592,11 @@ def test_action_probe_measures_how_hard_a_saved_continuous_policy_pushes_against
     assert e.value.code == 2 and not (tmp_path / "probe2").exists()
 
 
+# the columns of a report's runs.csv that bench's table readers need
+REPORT_COLS = ["row", "mismatch", "seed", "final_normalized", "last5_normalized", "final_return", "final_forward",
+               "final_length"]
+
+
 def _write_csv(path, cols, rows):
     """A CSV file with header ``cols``; returns its path."""
     import csv
@@ -636,8 +641,7 @@ def test_curve_diff_finds_a_rerun_identical_but_for_the_clock_and_names_a_column
 def test_screen_table_joins_an_arm_from_two_reports_and_refuses_a_source_that_matches_nothing(tmp_path, capsys):
     import screen_table
 
-    cols = ["row", "mismatch", "seed", "final_normalized", "last5_normalized", "final_return", "final_forward",
-            "final_length"]
+    cols = REPORT_COLS
 
     def report(name, rows):
         return _write_csv(tmp_path / name, cols, rows)
@@ -670,8 +674,7 @@ def test_screen_table_joins_an_arm_from_two_reports_and_refuses_a_source_that_ma
 def test_screen_table_pools_one_seed_across_mismatches_and_refuses_a_run_twice(tmp_path, capsys):
     import screen_table
 
-    cols = ["row", "mismatch", "seed", "final_normalized", "last5_normalized", "final_return", "final_forward",
-            "final_length"]
+    cols = REPORT_COLS
     grid = _write_csv(tmp_path / "grid.csv", cols, [["bco", "heavy:2", 0, 0.1, 0.2, 400, 10, 90],
                                                    ["bco", "heavy:2", 1, 0.3, 0.2, 900, 20, 200],
                                                    ["bco", "drag:2", 0, 0.5, 0.5, 1600, 30, 300],
@@ -694,8 +697,7 @@ def test_screen_table_pools_one_seed_across_mismatches_and_refuses_a_run_twice(t
 def test_screen_table_reads_each_arm_against_one_by_rule_1_and_refuses_an_unknown_one(tmp_path, capsys):
     import screen_table
 
-    cols = ["row", "mismatch", "seed", "final_normalized", "last5_normalized", "final_return", "final_forward",
-            "final_length"]
+    cols = REPORT_COLS
     rows = [["d", "heavy:2", 0, 0.40, 0.40, 0, 0, 1000], ["d", "heavy:2", 1, 0.50, 0.50, 0, 0, 1000],
             ["d", "drag:2", 0, 0.90, 0.90, 0, 0, 1000], ["d", "drag:2", 1, 0.92, 0.92, 0, 0, 1000],
             # above by 0.45 on heavy against a larger std of 0.071, last 5 above too: a lead
@@ -727,8 +729,7 @@ def test_screen_table_reads_each_arm_against_one_by_rule_1_and_refuses_an_unknow
 def test_ranking_reads_the_method_against_the_best_other_per_mismatch_and_refuses_bad_input(tmp_path, capsys):
     import ranking
 
-    cols = ["row", "mismatch", "seed", "final_normalized", "last5_normalized", "final_return", "final_forward",
-            "final_length"]
+    cols = REPORT_COLS
     rows = [["ailo", "heavy:2", 0, 0.9, 0.9, 0, 0, 1000], ["ailo", "heavy:2", 1, 0.7, 0.7, 0, 0, 1000],
             ["vail", "heavy:2", 0, 0.5, 0.6, 0, 0, 1000], ["vail", "heavy:2", 1, 0.6, 0.6, 0, 0, 1000],
             ["gaifo", "heavy:2", 0, 0.2, 0.2, 0, 0, 400], ["gaifo", "heavy:2", 1, 0.4, 0.4, 0, 0, 400],

@@ -705,10 +705,11 @@ def test_screen_table_reads_each_arm_against_one_by_rule_1_and_refuses_an_unknow
             # below by 0.5 on drag against 0.014: a loss
             ["up", "drag:2", 0, 0.40, 0.40, 0, 0, 1000], ["up", "drag:2", 1, 0.42, 0.42, 0, 0, 1000],
             # above by more than the std, but its last 5 is lower: a tie that says why
-            ["late", "heavy:2", 0, 0.89, 0.10, 0, 0, 1000], ["late", "heavy:2", 1, 0.91, 0.10, 0, 0, 1000]]
+            ["late", "heavy:2", 0, 0.89, 0.10, 0, 0, 1000], ["late", "heavy:2", 1, 0.91, 0.10, 0, 0, 1000],
+            ["light", "light:0.5", 0, 0.9, 0.9, 0, 0, 1000]]                  # no mismatch shared with default
     grid = _write_csv(tmp_path / "runs.csv", cols, rows)
     arms = [f"default={grid}@d@heavy:2", f"default={grid}@d@drag:2", f"up={grid}@up@heavy:2",
-            f"up={grid}@up@drag:2", f"late={grid}@late@heavy:2"]
+            f"up={grid}@up@drag:2", f"late={grid}@late@heavy:2", f"light={grid}@light@light:0.5"]
     assert screen_table.main([a for spec in arms for a in ("--arm", spec)] + ["--against", "default"]) == 0
     out = capsys.readouterr().out.splitlines()
     read = out[out.index("") + 3:]
@@ -718,7 +719,8 @@ def test_screen_table_reads_each_arm_against_one_by_rule_1_and_refuses_an_unknow
     assert read[2].startswith("| up | default | pooled | 4 vs 4 | -0.025 |") and read[2].endswith("| tie (below) |")
     # late spans heavy only, so it is read there alone, with no pooled row
     assert read[3] == "| late | default | heavy:2 | 2 vs 2 | +0.450 | 0.071 | -0.350 | tie (above; last 5 not above) |"
-    assert len(read) == 4
+    assert read[4] == "| light | default | - | - | | | | no mismatch in common |"
+    assert len(read) == 5
     for bad in (["--arm", f"default={grid}@d@heavy:2", "--arm", f"up={grid}@up@heavy:2", "--against", "nope"],
                 ["--arm", f"default={grid}@d@heavy:2", "--against", "default"]):
         assert screen_table.main(bad) == 2

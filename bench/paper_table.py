@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from ranking import verdict  # noqa: E402  (bench/ is not a package; the one larger-std rule)
+from ranking import larger_std, verdict  # noqa: E402  (bench/ is not a package; the one larger-std rule)
 
 #: :func:`ranking.verdict`'s readings in this table's words.
 WORDS = {"lead": "beats", "loss": "loses to", "tie (above)": "ties with", "tie (below)": "ties with"}
@@ -116,7 +116,7 @@ def main(path: str) -> None:
             continue
         best = max(base, key=lambda r: _f(r["final_normalized_mean"]) or -1)
         am, bm = _f(a["final_normalized_mean"]), _f(best["final_normalized_mean"])
-        spread = max(_f(a["final_normalized_std"]) or 0.0, _f(best["final_normalized_std"]) or 0.0)
+        spread = larger_std(_f(a["final_normalized_std"]), _f(best["final_normalized_std"])) or 0.0   # printed below
         diff = am - bm
         word = WORDS[verdict(diff, spread)]
         if min(int(a["seeds"]), int(best["seeds"])) < 2:

@@ -50,6 +50,12 @@ def runs(paths: list[Path]) -> dict[tuple[str, str, str], dict]:
     return out
 
 
+def larger_std(*stds: float | None) -> float | None:
+    """The larger of the sample stds that exist (``None``: one run, no std), or ``None`` if none does."""
+    have = [s for s in stds if s is not None]
+    return max(have) if have else None
+
+
 def verdict(diff: float, larger_std: float | None) -> str:
     """The reading of ``diff`` = method mean − best other mean against the larger of their stds."""
     spread = 0.0 if larger_std is None else larger_std
@@ -102,8 +108,7 @@ def block(table: dict, method: str, others: list[str], mismatches: list[str], se
         m_mean, m_std, _ = stats(col(method, "final_normalized"))
         b_std = stats(col(best, "final_normalized"))[1]
         diff = m_mean - means[best]
-        stds = [s for s in (m_std, b_std) if s is not None]
-        larger = max(stds) if stds else None
+        larger = larger_std(m_std, b_std)
         reading = verdict(diff, larger)
         paired = [a - b for a, b in zip(col(method, "final_normalized"), col(best, "final_normalized"))]
         p_mean, p_std, _ = stats(paired)

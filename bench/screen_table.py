@@ -124,13 +124,12 @@ def table(groups: dict[str, list[dict]]) -> str:
 def _read(arm: list[dict], base: list[dict]) -> tuple[float, float | None, float, str]:
     """(final difference, larger std, last-5 difference, rule 1's word) of ``arm`` against ``base``."""
     from ailo.stages.report import stats
-    from ranking import verdict
+    from ranking import larger_std, verdict
 
     a, sa, _ = stats([float(r["final_normalized"]) for r in arm])
     b, sb, _ = stats([float(r["final_normalized"]) for r in base])
     d5 = stats([float(r["last5_normalized"]) for r in arm])[0] - stats([float(r["last5_normalized"]) for r in base])[0]
-    stds = [x for x in (sa, sb) if x is not None]
-    larger = max(stds) if stds else None
+    larger = larger_std(sa, sb)
     word = verdict(a - b, larger)
     if word == "lead" and not d5 > 0:
         word = "tie (above; last 5 not above)"

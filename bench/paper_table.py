@@ -116,13 +116,14 @@ def main(path: str) -> None:
             continue
         best = max(base, key=lambda r: _f(r["final_normalized_mean"]) or -1)
         am, bm = _f(a["final_normalized_mean"]), _f(best["final_normalized_mean"])
-        spread = larger_std(_f(a["final_normalized_std"]), _f(best["final_normalized_std"])) or 0.0   # printed below
+        spread = larger_std(_f(a["final_normalized_std"]), _f(best["final_normalized_std"]))
         diff = am - bm
         word = WORDS[verdict(diff, spread)]
         if min(int(a["seeds"]), int(best["seeds"])) < 2:
             word = "is not ranked (one seed: no spread) against"
+        spread_text = "none" if spread is None else f"{spread:.2f}"   # a one-run arm has no std of its own
         verdicts.append(f"- {task} {mm}: AILO {am:.2f} {word} the best baseline, {best['algo']} {bm:.2f} "
-                        f"(difference {diff:+.2f}, spread {spread:.2f}; seeds {a['seeds']} and {best['seeds']})")
+                        f"(difference {diff:+.2f}, spread {spread_text}; seeds {a['seeds']} and {best['seeds']})")
     print("\n".join(out))
     print()
     print("\n".join(verdicts))

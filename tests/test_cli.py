@@ -450,3 +450,6 @@ def test_paper_table_keeps_a_mismatch_at_another_factor_apart_and_without_the_pa
     assert rows == {("heavy", "ailo"): "0.67", ("heavy", "gaifo"): "0.44", ("heavy:3", "ailo"): "-",
                     ("heavy:3", "gaifo"): "-"}, out
     assert "hopper heavy: AILO 0.80" in out and "hopper heavy:3: AILO 0.30" in out
+    # one seed a cell: no spread to rank by, and none printed as if it were 0
+    assert "- hopper heavy: AILO 0.80 is not ranked (one seed: no spread) against the best baseline, gaifo 0.50 " \
+           "(difference +0.30, spread none; seeds 1 and 1)" in out, out

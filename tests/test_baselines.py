@@ -11,6 +11,7 @@ from ailo.algorithms.gaifo import GAIfO, GAIfOParams
 from ailo.algorithms.i2l import I2L, I2LParams, PriorityBuffer, split_trajectories
 from ailo.algorithms.vail import VAIL, VAILParams, gaussian_kl
 from ailo.demos import Demos
+from ailo.errors import AiloError
 from ailo.gridworld import DiagonalExpert
 from ailo.nets import GaussianPolicy
 from ailo.ppo import MaxEntPPO, PPOConfig
@@ -241,6 +242,34 @@ def test_i2l_wasserstein_critic_separates_expert_states_from_far_ones():
     assert w_e.mean() > w_far.mean() + 1.0
 
 
+def test_i2l_clip_critic_sees_raw_states_keeps_its_weights_clipped_and_separates_expert_states():
+    """critic-form=clip, the I2L authors' WGAN critic: raw states in, every weight within +-critic-clip
+    after each RMSprop step, and still a critic (expert states above far ones)."""
+    rng, algo = _i2l(critic_form="clip", critic_clip=0.05, critic_updates=20)
+    assert isinstance(algo.critic_opt, torch.optim.RMSprop)
+    s = rng.normal(5.0, 3.0, size=(4, 3))
+    np.testing.assert_allclose(algo.critic.features(s).numpy(), s, rtol=1e-6)   # not through the demos' normalizer
+    def largest():
+        return max(float(w.detach().abs().max()) for w in algo.critic.parameters())
+
+    assert largest() <= 0.05 + 1e-7                                             # clamped from the start (float32)
+    far = algo.critic.features(rng.normal(-1.0, 0.2, size=(100, 3)))
+    rows = [algo.train_critic(algo.x_expert, far) for _ in range(30)]
+    assert largest() == pytest.approx(0.05)                                     # within the bound, and it binds
+    assert rows[-1]["critic_wasserstein"] > rows[0]["critic_wasserstein"] and rows[-1]["critic_grad_penalty"] == 0.0
+    w_e, w_far = algo.critic.logits(algo.ctx.demos.observations), algo.critic.logits(rng.normal(-1.0, 0.2, (100, 3)))
+    assert w_e.mean() > w_far.mean()
+
+
+def test_i2l_critic_settings_of_the_other_form_are_refused():
+    with pytest.raises(AiloError, match="critic-gp.*critic-form=gp"):
+        I2LParams(critic_form="clip", critic_gp=1.0)
+    with pytest.raises(AiloError, match="critic-clip.*critic-form=clip"):
+        I2LParams(critic_clip=0.01)
+    with pytest.raises(AiloError, match="critic-form"):
+        I2LParams(critic_form="spectral")
+
+
 def test_i2l_buffer_fills_with_the_expert_like_trajectories_and_d_imitates_it():
     rng, algo = _i2l(buffer_trajectories=4)
     T, N = 20, 4
@@ -302,21 +331,27 @@ def test_registry_has_every_baseline():
         assert get_algorithm(name) is cls and cls.name == name and "demos" in cls.requires
 
 
-@pytest.mark.parametrize("algo", ALGOS)
+@pytest.mark.parametrize("algo", (*ALGOS, "i2l:clip"))
 def test_seeded_runs_repeat_exactly_and_resume_after_kill_is_identical(algo, hopper_demos, tmp_path):
-    a = Trainer(tiny(algo), demos=hopper_demos)
+    def config():
+        if algo == "i2l:clip":                         # the other critic form, its RMSprop state in the checkpoint
+            return tiny_config("i2l", mismatch="heavy", iterations=3, eval_every=2, checkpoint_every=0,
+                               algo_params={"critic_form": "clip"})
+        return tiny(algo)
+
+    a = Trainer(config(), demos=hopper_demos)
     a.run()
-    b = Trainer(tiny(algo), demos=hopper_demos)
+    b = Trainer(config(), demos=hopper_demos)
     b.run()
     same_rows(a.rows, b.rows)
     assert a.rows[-1]["env_steps"] == 3 * 128
     assert np.isfinite(a.rows[-1]["eval_return"])
-    first = Trainer(tiny(algo), demos=hopper_demos)
+    first = Trainer(config(), demos=hopper_demos)
     for _ in range(2):
         first.step()
     first.save_checkpoint(tmp_path / "ck")
     del first                                          # "killed"
-    second = Trainer(tiny(algo), demos=hopper_demos)
+    second = Trainer(config(), demos=hopper_demos)
     assert second.resume(tmp_path / "ck")
     second.run()
     same_rows(a.rows, second.rows)

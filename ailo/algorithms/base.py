@@ -97,7 +97,10 @@ class Algorithm:
     # -- the algorithm's own optimizers -----------------------------------------------------------
     def adam(self, module: torch.nn.Module, lr: float) -> torch.optim.Optimizer:
         """An Adam optimizer for one of the algorithm's own networks, registered for :meth:`anneal`."""
-        opt = torch.optim.Adam(module.parameters(), lr=lr)
+        return self.own_optimizer(torch.optim.Adam(module.parameters(), lr=lr), lr)
+
+    def own_optimizer(self, opt: torch.optim.Optimizer, lr: float) -> torch.optim.Optimizer:
+        """Register an optimizer of one of the algorithm's own networks (base lr ``lr``) for :meth:`anneal`."""
         self._optimizers.append((opt, float(lr)))
         return opt
 

@@ -49,9 +49,16 @@ import torch
 
 from ailo.algorithms.adversarial import Adversarial, DiscParams, disc_metrics
 from ailo.config import setting
+from ailo.rewards import Discriminator
 from ailo.rollout import Batch
 
 KEYS = ("obs", "act", "next_obs")
+CRITIC_FORMS = ("gp", "clip")
+CRITIC_GRAD_CLIP = 10.0
+"""Norm at which the clip critic's gradient is clipped before each step (the I2L authors' value)."""
+# what each form-specific setting needs to be read (``only`` of ailo.config.setting)
+_GP = (lambda p: p.critic_form == "gp", "critic-form=gp")
+_CLIP = (lambda p: p.critic_form == "clip", "critic-form=clip")
 
 
 @dataclass
@@ -63,7 +70,15 @@ class I2LParams(DiscParams):
     critic_batch: int = setting(128, "States of each side (expert, buffer) per critic minibatch, drawn with "
                                      "replacement.", min=1)
     critic_hidden: tuple = setting((128, 128, 128), "Hidden layers of the critic MLP (tanh).", min=1)
-    critic_gp: float = setting(10.0, "Weight of the critic's WGAN-GP gradient penalty (I2).", min=0.0)
+    critic_form: str = setting("gp", "gp | clip: how the critic is kept 1-Lipschitz. gp is WGAN-GP (Gulrajani et al. "
+                                     "2017) on states through the demonstrations' normalizer, trained by Adam; clip "
+                                     "is the original WGAN's weight clipping, as the I2L authors' code has it: raw "
+                                     "states, RMSprop, every weight clamped to +-critic-clip after each step, the "
+                                     "gradient's norm clipped at 10 (docs/algorithms/i2l.md).",
+                               choices=CRITIC_FORMS, before="gp")
+    critic_gp: float = setting(10.0, "Weight of the critic's WGAN-GP gradient penalty (I2).", min=0.0, only=_GP)
+    critic_clip: float = setting(0.05, "The bound on every critic weight with critic-form=clip.", min=0.0,
+                                 min_exclusive=True, before=0.05, only=_CLIP)
     critic_nonneg: float = setting(2.0, "Weight of the penalty on negative critic values (I2), which anchors W's "
                                         "free constant.", min=0.0)
     buffer_trajectories: int = setting(5, "k: the priority buffer keeps the k best-scored learner trajectories.",
@@ -170,6 +185,14 @@ class PriorityBuffer:
         self.next_id = int(state["next_id"])
 
 
+class IdentityNorm:
+    """The normalizer of a net that sees raw states (``critic-form=clip``)."""
+
+    @staticmethod
+    def normalize(x: np.ndarray) -> np.ndarray:
+        return np.asarray(x, np.float64)
+
+
 class I2L(Adversarial):
     name = "i2l"
     Params = I2LParams
@@ -177,8 +200,14 @@ class I2L(Adversarial):
 
     def build(self) -> None:
         p = self.p
-        self.critic = self.discriminator(hidden=p.critic_hidden)
-        self.critic_opt = self.adam(self.critic, p.critic_lr)
+        if p.critic_form == "clip":     # raw states, RMSprop: the I2L authors' WGAN critic
+            self.critic = Discriminator(self.obs_dim, self.act_dim, IdentityNorm(), hidden=p.critic_hidden)
+            self.critic_opt = self.own_optimizer(torch.optim.RMSprop(self.critic.parameters(), lr=p.critic_lr),
+                                            p.critic_lr)
+            self.clip_critic_weights()
+        else:
+            self.critic = self.discriminator(hidden=p.critic_hidden)
+            self.critic_opt = self.adam(self.critic, p.critic_lr)
         self.d = self.discriminator(use_action=True)
         self.d_opt = self.adam(self.d, p.disc_lr)
         self.buffer = PriorityBuffer(p.buffer_trajectories, p.buffer_capacity)
@@ -195,23 +224,38 @@ class I2L(Adversarial):
         return np.add.reduceat(w, starts)
 
     # -- (I2) -----------------------------------------------------------------------------------
+    def clip_critic_weights(self) -> None:
+        """``critic-form=clip``: clamp every weight and bias of the critic to ``+-critic-clip``."""
+        with torch.no_grad():
+            for w in self.critic.parameters():
+                w.clamp_(-self.p.critic_clip, self.p.critic_clip)
+
     def train_critic(self, x_expert: torch.Tensor, x_buffer: torch.Tensor) -> dict:
         p, rng, gen = self.p, self.ctx.rng, self.ctx.torch_gen
+        clip = p.critic_form == "clip"
         totals = np.zeros(3)
         for _ in range(p.critic_updates):
             xe = x_expert[torch.as_tensor(rng.integers(0, len(x_expert), p.critic_batch))]
             xb = x_buffer[torch.as_tensor(rng.integers(0, len(x_buffer), p.critic_batch))]
             w_e, w_b = self.critic(xe), self.critic(xb)
-            mix = torch.rand((p.critic_batch, 1), generator=gen)
-            x_hat = (mix * xe + (1 - mix) * xb).requires_grad_(True)
-            (grad,) = torch.autograd.grad(self.critic(x_hat).sum(), x_hat, create_graph=True)
-            gp = (grad.norm(dim=-1) - 1).pow(2).mean()
-            loss = w_b.mean() - w_e.mean() + p.critic_gp * gp
+            loss = w_b.mean() - w_e.mean()
+            if clip:
+                gp = torch.zeros(())
+            else:
+                mix = torch.rand((p.critic_batch, 1), generator=gen)
+                x_hat = (mix * xe + (1 - mix) * xb).requires_grad_(True)
+                (grad,) = torch.autograd.grad(self.critic(x_hat).sum(), x_hat, create_graph=True)
+                gp = (grad.norm(dim=-1) - 1).pow(2).mean()
+                loss = loss + p.critic_gp * gp
             if p.critic_nonneg > 0:
                 loss = loss + p.critic_nonneg * ((-w_b).clamp_min(0).mean() + (-w_e).clamp_min(0).mean())
             self.critic_opt.zero_grad(set_to_none=True)
             loss.backward()
+            if clip:
+                torch.nn.utils.clip_grad_norm_(self.critic.parameters(), CRITIC_GRAD_CLIP)
             self.critic_opt.step()
+            if clip:
+                self.clip_critic_weights()
             totals += [float(loss.detach()), float((w_e.mean() - w_b.mean()).detach()), float(gp.detach())]
         totals /= p.critic_updates
         return {"critic_loss": float(totals[0]), "critic_wasserstein": float(totals[1]),

@@ -26,7 +26,9 @@ Per iteration, on the shared loop:
    the run's torch generator), so ``E_e[W] - E_B[W]`` estimates ``W_1(rho_e, rho_B)`` on states.
    A critic is defined up to a constant, and (I1) sums it over a trajectory, so the last term (the
    I2L authors' code has it) keeps ``W`` non-negative: a longer trajectory through expert-like
-   states then scores higher, not lower;
+   states then scores higher, not lower. With ``critic_form="clip"`` the critic is the I2L
+   authors': no gradient penalty, every weight clamped to ``+-critic_clip`` after each RMSprop
+   step, raw states in;
 4. the discriminator ``D(s, a)`` (the shared :class:`ailo.rewards.Discriminator`, one-hot actions for
    discrete spaces): ``disc_updates`` steps of the logistic loss with the R1 penalty, buffer pairs
    labelled 1 (real) and the batch's pairs labelled 0 ::

@@ -34,6 +34,27 @@ REQUIRED_ATTRS = ("schema_version", "task", "env_id", "mismatch", "expert_return
                   "n_rollouts", "seed", "library_versions")
 
 
+def cpu_name() -> str:
+    """The CPU's model name (Linux's ``/proc/cpuinfo``, else what :mod:`platform` says, else "unknown"):
+    a seeded run on another CPU kind need not repeat its numbers bit for bit."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine() or "unknown"
+
+
+def machine() -> dict:
+    """The CPU kind and core count this process runs on (a run's ``config.json`` records them beside
+    its library versions; the demonstrations' file does not, so that it stays byte-identical across
+    machines that compute it alike)."""
+    import os
+
+    return {"cpu": cpu_name(), "cores": str(os.cpu_count())}
+
+
 def library_versions() -> dict:
     import gymnasium
     import mujoco

@@ -12,7 +12,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from ailo.algorithms import build_params
 from ailo.checkpoint import write_json
 from ailo.config import to_dict
-from ailo.demos import library_versions
+from ailo.demos import library_versions, machine
 from ailo.errors import AiloError
 from ailo.outputs import claim_folder, finished_run, remove_own, write_owner
 from ailo.nets import RunningNorm, make_policy
@@ -102,7 +102,8 @@ def run_training(cfg: TrainConfig, out: str | Path, demos=None, red=None, resume
         write_owner(out, "run", files, algo=cfg.algo, seed=cfg.seed, task=cfg.task, mismatch=str(trainer.mismatch))
         # the trainer's config: a setting a run leaves to its task (PPO's entropy target) as the number applied
         write_json(out / "config.json", {"train": trainer.cfg.to_dict(), "algo_params": to_dict(trainer.params),
-                                         "library_versions": library_versions(), **(meta or {})})
+                                         "library_versions": {**library_versions(), **machine()},
+                                         **(meta or {})})
         label = f"{cfg.algo} {cfg.task}/{trainer.mismatch}"
         with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                       TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TimeRemainingColumn(),

@@ -54,8 +54,13 @@ def test_pipeline_end_to_end(pipeline):
     import mujoco
     import torch
 
+    from ailo.demos import cpu_name
+
     versions = json.loads((d / "ailo" / "config.json").read_text())["library_versions"]
     assert versions["mujoco"] == mujoco.__version__ and versions["torch"] == torch.__version__
+    # and the machine: another CPU kind need not repeat a seeded run bit for bit
+    assert versions["cpu"] == cpu_name() and versions["cpu"] not in ("", "unknown")
+    assert versions["cores"] == str(os.cpu_count())
 
 
 @pytest.mark.parametrize("args, message", [
@@ -239,6 +244,14 @@ def test_a_report_names_its_runs_library_versions_and_flags_runs_under_other_one
     assert (tmp_path / "reread" / "report.md").read_text() == md
     report([old], tmp_path / "none")
     assert "Library versions: not recorded by these runs." in (tmp_path / "none" / "report.md").read_text()
+    # runs on two CPU kinds are flagged as runs under two library versions are
+    for folder, cpu in ((a, "AMD EPYC"), (b, "Intel Xeon")):
+        conf = json.loads((folder / "config.json").read_text())
+        conf["library_versions"]["cpu"] = cpu
+        (folder / "config.json").write_text(json.dumps(conf))
+    report([a, b], tmp_path / "cpus")
+    assert ("**Runs differ in library versions**: cpu AMD EPYC (1 run); cpu Intel Xeon (1 run); the same "
+            "elsewhere: mujoco 4.0.1, torch 2.13.0.") in (tmp_path / "cpus" / "report.md").read_text()
     rows = list(csv.DictReader((tmp_path / "mixed" / "runs.csv").open()))
     rows[0]["versions"] = "[not, json"
     with (tmp_path / "mixed" / "runs.csv").open("w", newline="") as fh:

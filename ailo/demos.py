@@ -16,6 +16,7 @@ the problem and the fix. Minari datasets are read (and written) through minari's
 from __future__ import annotations
 
 import json
+import os
 import platform
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -50,8 +51,6 @@ def machine() -> dict:
     """The CPU kind and core count this process runs on (a run's ``config.json`` records them beside
     its library versions; the demonstrations' file does not, so that it stays byte-identical across
     machines that compute it alike)."""
-    import os
-
     return {"cpu": cpu_name(), "cores": str(os.cpu_count())}
 
 

@@ -204,8 +204,8 @@ class I2L(Adversarial):
         p = self.p
         if p.critic_form == "clip":     # raw states, RMSprop: the I2L authors' WGAN critic
             self.critic = Discriminator(self.obs_dim, self.act_dim, IdentityNorm(), hidden=p.critic_hidden)
-            self.critic_opt = self.own_optimizer(torch.optim.RMSprop(self.critic.parameters(), lr=p.critic_lr),
-                                            p.critic_lr)
+            rmsprop = torch.optim.RMSprop(self.critic.parameters(), lr=p.critic_lr)
+            self.critic_opt = self.own_optimizer(rmsprop, p.critic_lr)
             self.clip_critic_weights()
         else:
             self.critic = self.discriminator(hidden=p.critic_hidden)

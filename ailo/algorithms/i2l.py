@@ -67,7 +67,8 @@ _CLIP = (lambda p: p.critic_form == "clip", "critic-form=clip")
 class I2LParams(DiscParams):
     """Hyperparameters of I2L: the shared discriminator family, the critic and the priority buffer."""
 
-    critic_lr: float = setting(1e-4, "Adam learning rate of the Wasserstein critic W(s).", min=0.0)
+    critic_lr: float = setting(3e-5, "Learning rate of the Wasserstein critic W(s) (Adam; RMSprop with critic-form=clip). "
+                                     "3e-5 since results/hopper_reporting_checks/i2l/ (1e-4 before).", min=0.0)
     critic_updates: int = setting(5, "Critic gradient steps per iteration (I2).", min=1)
     critic_batch: int = setting(128, "States of each side (expert, buffer) per critic minibatch, drawn with "
                                      "replacement.", min=1)

@@ -321,9 +321,9 @@ def grid_demos():
     return random_demos("grid", n=5)
 
 
-def tiny(algo, task="hopper", mismatch="heavy", seed=0, iterations=3):
+def tiny(algo, task="hopper", mismatch="heavy", seed=0, iterations=3, params=None):
     return tiny_config(algo, task=task, mismatch=mismatch, iterations=iterations, eval_every=2, seed=seed,
-                       checkpoint_every=0, algo_params=FAST.get(algo, {}))
+                       checkpoint_every=0, algo_params=FAST.get(algo, {}) if params is None else params)
 
 
 def test_registry_has_every_baseline():
@@ -333,11 +333,10 @@ def test_registry_has_every_baseline():
 
 @pytest.mark.parametrize("algo", (*ALGOS, "i2l:clip"))
 def test_seeded_runs_repeat_exactly_and_resume_after_kill_is_identical(algo, hopper_demos, tmp_path):
+    name, _, form = algo.partition(":")                # i2l:clip: the other critic form, RMSprop in the checkpoint
+
     def config():
-        if algo == "i2l:clip":                         # the other critic form, its RMSprop state in the checkpoint
-            return tiny_config("i2l", mismatch="heavy", iterations=3, eval_every=2, checkpoint_every=0,
-                               algo_params={"critic_form": "clip"})
-        return tiny(algo)
+        return tiny(name, params={"critic_form": form} if form else None)
 
     a = Trainer(config(), demos=hopper_demos)
     a.run()

@@ -79,9 +79,10 @@ class Adversarial(Algorithm):
 
     # -- shared pieces --------------------------------------------------------------------------
     def discriminator(self, use_state: bool = True, use_action: bool = False, use_next_state: bool = False,
-                      hidden=None, out_dim: int = 1) -> Discriminator:
-        """A net of the shared family on the chosen inputs, states through the demos' normalizer."""
-        return Discriminator(self.obs_dim, self.act_dim, self.norm, use_state=use_state, use_action=use_action,
+                      hidden=None, out_dim: int = 1, norm=None) -> Discriminator:
+        """A net of the shared family on the chosen inputs, states through the demos' normalizer (or
+        ``norm``: anything with a ``normalize(x)``)."""
+        return Discriminator(self.obs_dim, self.act_dim, norm or self.norm, use_state=use_state, use_action=use_action,
                              use_next_state=use_next_state, hidden=hidden or self.p.disc_hidden,
                              n_actions=self.n_actions if use_action else None, out_dim=out_dim)
 

@@ -51,7 +51,6 @@ import torch
 
 from ailo.algorithms.adversarial import Adversarial, DiscParams, disc_metrics
 from ailo.config import setting
-from ailo.rewards import Discriminator
 from ailo.rollout import Batch
 
 KEYS = ("obs", "act", "next_obs")
@@ -204,7 +203,7 @@ class I2L(Adversarial):
     def build(self) -> None:
         p = self.p
         if p.critic_form == "clip":     # raw states, RMSprop: the I2L authors' WGAN critic
-            self.critic = Discriminator(self.obs_dim, self.act_dim, IdentityNorm(), hidden=p.critic_hidden)
+            self.critic = self.discriminator(hidden=p.critic_hidden, norm=IdentityNorm())
             rmsprop = torch.optim.RMSprop(self.critic.parameters(), lr=p.critic_lr)
             self.critic_opt = self.own_optimizer(rmsprop, p.critic_lr)
             self.clip_critic_weights()
